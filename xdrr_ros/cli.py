@@ -1,0 +1,57 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The ``xdrr`` command: ``xdrr simulate | evaluate ... | bench ... | demo | ...``.
+
+Each subcommand lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``; this
+file only maps command words to modules (imported lazily, so ``xdrr --help`` stays fast).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# (command words) -> (module, one-line help)
+COMMANDS = {
+    ("simulate",): ("xdrr_ros.phantom.simulate_cli", "simulate a biplanar X-ray pair with ground truth"),
+    ("bench", "render"): ("xdrr_ros.benchmarks.render", "benchmark the mesh DRR renderer + metric"),
+    ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
+    ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
+    ("evaluate", "separation"): ("xdrr_ros.evaluation.separation", "paper Table II: structure separation"),
+    ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
+}
+
+
+def _build_parser():
+    parser = argparse.ArgumentParser(prog="xdrr", description=__doc__.splitlines()[0])
+    groups = {(): parser.add_subparsers(dest="command", required=True)}
+    for words, (module, help_text) in COMMANDS.items():
+        for depth in range(1, len(words)):
+            prefix = words[:depth]
+            if prefix not in groups:
+                sub = groups[prefix[:-1]].add_parser(prefix[-1], help=f"{prefix[-1]} subcommands")
+                groups[prefix] = sub.add_subparsers(dest="_".join(prefix), required=True)
+        leaf = groups[words[:-1]].add_parser(words[-1], help=help_text)
+        leaf.set_defaults(_module=module)
+    return parser
+
+
+def main(argv=None):
+    """Entry point of the ``xdrr`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _build_parser()
+    # Find the module for the words given, let it add its arguments, then parse for real.
+    for words, (module, _) in sorted(COMMANDS.items(), key=lambda kv: -len(kv[0])):
+        if tuple(argv[: len(words)]) == words:
+            mod = importlib.import_module(module)
+            leaf = parser
+            for w in words:
+                leaf = next(a for a in leaf._actions if isinstance(a, argparse._SubParsersAction)).choices[w]
+            mod.add_arguments(leaf)
+            args = parser.parse_args(argv)
+            return int(mod.run(args) or 0)
+    parser.parse_args(argv)  # prints usage / help and exits
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

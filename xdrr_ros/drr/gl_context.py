@@ -1,0 +1,44 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""One headless OpenGL 4.5 context per process through EGL (Mesa llvmpipe on CPU, the vendor's EGL on a GPU).
+
+llvmpipe maps fresh memory for every draw; raising glibc's mmap/trim thresholds once per process keeps those
+pages and roughly halves the time per DRR (measured on this machine, see platform notes).
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import threading
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_lock = threading.Lock()
+_context = None
+
+
+def _raise_malloc_thresholds():
+    libc_name = ctypes.util.find_library("c")
+    if not libc_name:
+        return False
+    libc = ctypes.CDLL(libc_name)
+    if not hasattr(libc, "mallopt"):
+        return False
+    ok_mmap = libc.mallopt(_M_MMAP_THRESHOLD, 64 * 1024 * 1024)
+    ok_trim = libc.mallopt(_M_TRIM_THRESHOLD, 256 * 1024 * 1024)
+    return bool(ok_mmap and ok_trim)
+
+
+def shared_context():
+    """The process-wide moderngl context (created on first use; GL 4.5 core through EGL)."""
+    global _context
+    with _lock:
+        if _context is None:
+            import moderngl
+
+            _raise_malloc_thresholds()
+            _context = moderngl.create_standalone_context(backend="egl", require=450)
+        return _context
+
+
+def renderer_name():
+    """GL_RENDERER of the shared context, e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)'."""
+    return shared_context().info["GL_RENDERER"]
