@@ -8,7 +8,7 @@ VENV="${XDRR_VENV:-$ROOT/.venv}"
 PYTHON="${PYTHON:-python3.11}"
 STAMPS="$VENV/.xdrr-stamps"
 log() { printf '[setup] %s\n' "$*"; }
-hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -c1-16; }
+hash_of() { { cat "$@" 2>/dev/null || true; } | sha256sum | cut -c1-16; }
 stamp_ok() { [ -f "$STAMPS/$1" ] && [ "$(cat "$STAMPS/$1")" = "$2" ]; }
 stamp_set() { mkdir -p "$STAMPS"; echo "$2" > "$STAMPS/$1"; }
 
@@ -35,3 +35,60 @@ if ! stamp_ok requirements "$REQ_HASH"; then
   "$VENV/bin/pip" install -q --no-deps diffdrr==0.6.1
   stamp_set requirements "$REQ_HASH"
 fi
+
+# 3. The xdrr_msgs interface package (msg_defs/), built with plain CMake + Ninja against the ROS wheels and
+#    installed into the venv prefix (which is the CMake and ament prefix of the wheels). Rebuilt when the
+#    message package's files or the requirements change.
+MSGS_HASH="$( (cd "$ROOT" && find msg_defs -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' \) \
+  | LC_ALL=C sort | xargs cat; echo "$REQ_HASH") | sha256sum | cut -c1-16)"
+if ! stamp_ok msgs "$MSGS_HASH" || [ ! -d "$VENV/share/xdrr_msgs" ]; then
+  log "building xdrr_msgs into $VENV"
+  t0=$SECONDS
+  # The wheels' exported CMake files carry their builder's Python paths; point them at this venv's Python.
+  PY_INCLUDE="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+  NP_INCLUDE="$("$VENV/bin/python" -c 'import numpy; print(numpy.get_include())')"
+  { grep -rlZ --include='*.cmake' -e '/opt/python/cp311-cp311/' "$VENV/share" 2>/dev/null || true; } \
+    | xargs -0 -r sed -i \
+        -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$NP_INCLUDE#g" \
+        -e "s#/opt/python/cp311-cp311/include/python3.11#$PY_INCLUDE#g"
+  BUILD="$VENV/.xdrr-build/xdrr_msgs"
+  # A stale CMake cache from an older layout can confuse a rebuild; the build is small, so start clean.
+  rm -rf "$BUILD"; mkdir -p "$BUILD"
+  (
+    export AMENT_PREFIX_PATH="$VENV" VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
+    unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
+    cmake -S "$ROOT/msg_defs" -B "$BUILD" -G Ninja -Wno-dev \
+      -DCMAKE_BUILD_TYPE=Release \
+      -DCMAKE_PREFIX_PATH="$VENV" -DCMAKE_INSTALL_PREFIX="$VENV" \
+      -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$BUILD.log" 2>&1 \
+    && cmake --build "$BUILD" >>"$BUILD.log" 2>&1 \
+    && cmake --install "$BUILD" >>"$BUILD.log" 2>&1
+  ) || { tail -n 40 "$BUILD.log" >&2; echo "xdrr_msgs build failed; full log: $BUILD.log" >&2; exit 1; }
+  stamp_set msgs "$MSGS_HASH"
+  log "xdrr_msgs built in $((SECONDS - t0)) s"
+fi
+
+# 4. xdrr_ros itself, editable. An editable pip install skips setup.py's data_files, so the ament layout a
+#    ROS install would have is made here: the ament index marker, share/xdrr_ros/{package.xml,config} (links
+#    into the source tree) and lib/xdrr_ros/<executable> (links to the console scripts, as `ros2 run` expects).
+PKG_HASH="$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml")-$MSGS_HASH"
+if ! stamp_ok package "$PKG_HASH" || [ ! -e "$VENV/share/xdrr_ros/package.xml" ]; then
+  log "installing xdrr_ros (editable)"
+  mkdir -p "$VENV/.xdrr-build"
+  (cd "$ROOT" && "$VENV/bin/pip" install -q --no-deps --no-build-isolation -e .) >"$VENV/.xdrr-build/pip.log" 2>&1 \
+    || { cat "$VENV/.xdrr-build/pip.log" >&2; echo "pip install -e . failed" >&2; exit 1; }
+  mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/xdrr_ros" "$VENV/lib/xdrr_ros"
+  cp "$ROOT/resource/xdrr_ros" "$VENV/share/ament_index/resource_index/packages/xdrr_ros"
+  ln -sfn "$ROOT/package.xml" "$VENV/share/xdrr_ros/package.xml"
+  ln -sfn "$ROOT/config" "$VENV/share/xdrr_ros/config"
+  find "$VENV/lib/xdrr_ros" -maxdepth 1 -type l -delete
+  "$VENV/bin/python" - "$VENV" <<'PY'
+import importlib.metadata as md, os, sys
+venv = sys.argv[1]
+for ep in md.distribution("xdrr_ros").entry_points.select(group="console_scripts"):
+    if ep.name != "xdrr":
+        os.symlink(os.path.join(venv, "bin", ep.name), os.path.join(venv, "lib", "xdrr_ros", ep.name))
+PY
+  stamp_set package "$PKG_HASH"
+fi
+log "environment ready: $VENV (run commands through tools/venv_exec.sh)"

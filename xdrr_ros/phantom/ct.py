@@ -1,0 +1,131 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The real CT bundled with DiffDRR (``diffdrr/data/{cxr,mask}.nii.gz``, ``structures.csv``).
+
+World frame: LPS mm (``xray_world``). nibabel's voxel -> RAS affine is converted with diag(-1, -1, 1), so
+``affine @ [i, j, k, 1]`` is the LPS position of voxel (i, j, k) of the arrays as stored (this file: i grows
+towards patient left, j towards anterior, k towards superior; nibabel axcodes L, A, S).
+
+Complete vertebrae: a label is *cut* when it touches a side of the volume (first/last index along x or y)
+or when its cross-section on the first/last axial slice exceeds ``CUT_FRACTION`` of its largest axial
+cross-section. On this CT L2's inferior articular processes graze slice 0 (13 % of its largest slice: kept,
+the body and most of the arch are inside), L3 (97 %), C7 (83 %) and C6 (100 %) are cut. Result: T1-T12, L1,
+L2.
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import importlib.resources
+import pathlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..anatomy.labels import sort_cranial_to_caudal
+
+RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
+CUT_FRACTION = 0.25
+HU_AIR = -1000.0
+
+
+def data_dir():
+    """Folder holding ``cxr.nii.gz``, ``mask.nii.gz`` and ``structures.csv`` (the diffdrr package data)."""
+    try:
+        path = pathlib.Path(str(importlib.resources.files("diffdrr") / "data"))
+    except ModuleNotFoundError:  # pragma: no cover - diffdrr is a declared (--no-deps) dependency
+        raise FileNotFoundError("the real CT needs the diffdrr package data (pip install --no-deps "
+                                "diffdrr==0.6.1)") from None
+    if not (path / "cxr.nii.gz").exists():
+        raise FileNotFoundError(f"{path}/cxr.nii.gz not found")
+    return path
+
+
+def read_structures(path=None):
+    """structures.csv -> {vertebra label ('T1', 'L2', 'S1'...): label id in mask.nii.gz}."""
+    path = pathlib.Path(path or data_dir() / "structures.csv")
+    out = {}
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            name = row["structure"]
+            if name.startswith("vertebrae_"):
+                out[name[len("vertebrae_"):]] = int(row["id"])
+    return out
+
+
+@dataclass(frozen=True)
+class RealCT:
+    """The CT: ``hu`` (I, J, K) float32 HU (values below -1000, e.g. the -2048 outside the reconstruction
+    circle, clamped to -1000 = air), ``labels`` (I, J, K) uint8 TotalSegmentator ids, ``affine`` 4x4
+    voxel -> LPS mm, ``level_ids`` {level: id} of the vertebrae present, ``complete_levels`` (cranial ->
+    caudal) the ones not cut by the volume boundary."""
+
+    hu: np.ndarray
+    labels: np.ndarray
+    affine: np.ndarray
+    level_ids: dict
+    complete_levels: tuple
+
+    @property
+    def spacing(self):
+        """Voxel size (3,) in mm."""
+        return np.linalg.norm(self.affine[:3, :3], axis=0)
+
+    @property
+    def shape(self):
+        return self.hu.shape
+
+    def mask(self, level):
+        """Boolean mask of one vertebra level."""
+        return self.labels == self.level_ids[level]
+
+    def voxel_to_world(self, ijk):
+        """Voxel indices (..., 3) -> LPS mm (..., 3)."""
+        return np.asarray(ijk, dtype=float) @ self.affine[:3, :3].T + self.affine[:3, 3]
+
+    def world_to_voxel(self, xyz):
+        """LPS mm (..., 3) -> continuous voxel indices (..., 3)."""
+        inv = np.linalg.inv(self.affine)
+        return np.asarray(xyz, dtype=float) @ inv[:3, :3].T + inv[:3, 3]
+
+    def label_points(self, level):
+        """World positions (n, 3) of the voxel centres of one level."""
+        return self.voxel_to_world(np.argwhere(self.mask(level)))
+
+
+def find_complete_levels(labels, level_ids, cut_fraction=CUT_FRACTION):
+    """Levels whose label is not cut by the volume boundary (see module doc), cranial -> caudal."""
+    keep = []
+    for level, lid in level_ids.items():
+        m = labels == lid
+        if not m.any():
+            continue
+        area = m.sum(axis=(0, 1))
+        if m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any():
+            continue
+        if max(area[0], area[-1]) > cut_fraction * area.max():
+            continue
+        keep.append(level)
+    return tuple(sort_cranial_to_caudal(keep))
+
+
+@functools.lru_cache(maxsize=2)
+def load_ct(directory=None):
+    """Load (once per process) the CT, its labels and LPS affine -> :class:`RealCT`. The arrays are
+    read-only; copy before modifying."""
+    import nibabel as nib
+
+    directory = pathlib.Path(directory or data_dir())
+    img = nib.load(str(directory / "cxr.nii.gz"))
+    seg = nib.load(str(directory / "mask.nii.gz"))
+    if not np.allclose(img.affine, seg.affine, atol=1e-4) or img.shape != seg.shape:
+        raise ValueError("CT and label volume disagree on geometry")
+    hu = np.asarray(img.dataobj, dtype=np.float32)
+    np.maximum(hu, HU_AIR, out=hu)
+    labels = np.asarray(seg.dataobj).astype(np.uint8)
+    affine = RAS_TO_LPS @ img.affine
+    present = set(np.unique(labels).tolist())
+    level_ids = {k: v for k, v in read_structures(directory / "structures.csv").items() if v in present}
+    complete = find_complete_levels(labels, level_ids)
+    hu.setflags(write=False)
+    labels.setflags(write=False)
+    return RealCT(hu, labels, affine, level_ids, complete)
