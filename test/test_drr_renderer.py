@@ -4,10 +4,14 @@ import numpy as np
 import pytest
 
 from xdrr_ros.anatomy.vertebra import TwoLayerMesh
+from xdrr_ros.drr import cpu_raster
 from xdrr_ros.drr.reference import ReferenceDRRRenderer
 from xdrr_ros.drr.renderer import GeometryBehindSourceError, MeshDRRRenderer
 from xdrr_ros.drr.synthetic import biplanar_views, blob_mesh, sphere_mesh
 from xdrr_ros.geometry.pose import pose_vector_to_matrix
+
+
+BACKENDS = ["gl", "cpu"]
 
 
 @pytest.fixture(scope="module")
@@ -15,9 +19,16 @@ def blob():
     return blob_mesh(subdivisions=3, seed=3)
 
 
+@pytest.fixture(scope="module", params=BACKENDS)
+def backend(request):
+    if request.param == "cpu" and not cpu_raster.available():
+        pytest.skip("no C compiler for the cpu rasteriser")
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def renderer(blob):
-    r = MeshDRRRenderer(biplanar_views(64))
+def renderer(blob, backend):
+    r = MeshDRRRenderer(biplanar_views(64), backend=backend)
     r.add_object("blob", blob)
     return r
 
@@ -27,9 +38,9 @@ def _poses(seed, n, t_sd=4.0, r_sd=40.0):
     return pose_vector_to_matrix(np.c_[rng.normal(0, t_sd, (n, 3)), rng.normal(0, r_sd, (n, 3))])
 
 
-def test_sphere_centre_is_cortex_plus_tenth_of_cancellous():
+def test_sphere_centre_is_cortex_plus_tenth_of_cancellous(backend):
     mesh = sphere_mesh(radius=20.0, cortex=1.0, subdivisions=5)
-    r = MeshDRRRenderer(biplanar_views(65))      # odd size: the principal ray hits the centre pixel (32, 32)
+    r = MeshDRRRenderer(biplanar_views(65), backend=backend)      # odd size: the principal ray hits the centre pixel (32, 32)
     r.add_object("s", mesh)
     img = r.render("s", np.eye(4)[None])
     # Faceting: the inscribed facets lie between c*R and R from the centre, c = min plane distance / R, so
@@ -46,9 +57,9 @@ def test_sphere_centre_is_cortex_plus_tenth_of_cancellous():
     assert img[0, :, 0, 0].tolist() == [0.0, 0.0]           # corners miss the sphere
 
 
-def test_image_orientation_v_down():
+def test_image_orientation_v_down(backend):
     """A sphere placed superior (+z, LPS) appears in the upper rows (small v) of the AP view."""
-    r = MeshDRRRenderer(biplanar_views(64))
+    r = MeshDRRRenderer(biplanar_views(64), backend=backend)
     r.add_object("s", sphere_mesh(5.0, 1.0, 3))
     pose = np.eye(4)
     pose[:3, 3] = [10.0, 0.0, 20.0]
@@ -80,8 +91,8 @@ def test_batched_equals_single(renderer):
     np.testing.assert_allclose(batch, single, rtol=0, atol=1e-6)
 
 
-def test_chunked_batch_equals_single(blob):
-    r = MeshDRRRenderer(biplanar_views(32), max_layers=4)       # 2 poses per chunk
+def test_chunked_batch_equals_single(blob, backend):
+    r = MeshDRRRenderer(biplanar_views(32), max_layers=4, backend=backend)       # GL: 2 poses per chunk
     r.add_object("blob", blob)
     poses = _poses(12, 5)
     single = np.concatenate([r.render("blob", p[None]) for p in poses])
@@ -100,7 +111,7 @@ def test_render_objects_sum_equals_sum_of_channels(renderer):
     np.testing.assert_allclose(chans[:, :, 1], renderer.render("sphere", pb), rtol=0, atol=1e-6)
 
 
-def test_shape_modes_equal_explicitly_deformed_mesh(blob):
+def test_shape_modes_equal_explicitly_deformed_mesh(blob, backend):
     rng = np.random.default_rng(5)
     n = blob.outer.shape[0]
     k = 3
@@ -111,7 +122,7 @@ def test_shape_modes_equal_explicitly_deformed_mesh(blob):
     assert modes.shape == (k, 2, n, 3)
     coeffs = rng.normal(0, 2.0, (4, k))
     views = biplanar_views(48)
-    r = MeshDRRRenderer(views)
+    r = MeshDRRRenderer(views, backend=backend)
     r.add_object("m", blob, modes=modes)
     poses = _poses(6, 4)
     got = r.render("m", poses, shape_coefficients=coeffs)
@@ -138,8 +149,8 @@ def test_geometry_at_or_behind_source_raises(renderer):
         renderer.render("blob", pose[None])
 
 
-def test_set_views_and_input_checks(blob):
-    r = MeshDRRRenderer(biplanar_views(32))
+def test_set_views_and_input_checks(blob, backend):
+    r = MeshDRRRenderer(biplanar_views(32), backend=backend)
     r.add_object("b", blob)
     a = r.render("b", np.eye(4)[None])
     r.set_views(biplanar_views(40))
@@ -152,3 +163,59 @@ def test_set_views_and_input_checks(blob):
         r.render("b", np.full((1, 4, 4), np.nan))
     with pytest.raises(ValueError):
         r.set_views([biplanar_views(32)[0], biplanar_views(40)[1]])
+
+
+def test_backends_agree(blob):
+    if not cpu_raster.available():
+        pytest.skip("no C compiler for the cpu rasteriser")
+    views = biplanar_views(64)
+    poses = _poses(21, 4)
+    out = []
+    for backend in BACKENDS:
+        r = MeshDRRRenderer(views, backend=backend)
+        r.add_object("blob", blob)
+        out.append(r.render("blob", poses))
+    err = np.abs(out[0] - out[1])
+    assert np.percentile(err, 99.9) < 1e-3 * out[1].max()
+    assert np.mean(err > 1e-2 * out[1].max()) < 1e-4
+
+
+def test_cpu_backend_thread_counts_agree(blob):
+    if not cpu_raster.available():
+        pytest.skip("no C compiler for the cpu rasteriser")
+    views = biplanar_views(40)
+    poses = _poses(22, 3)
+    imgs = []
+    for threads in (1, 2, 3):
+        r = MeshDRRRenderer(views, backend="cpu", threads=threads)
+        r.add_object("blob", blob)
+        imgs.append(r.render("blob", poses))
+    np.testing.assert_array_equal(imgs[0], imgs[1])
+    np.testing.assert_array_equal(imgs[0], imgs[2])
+
+
+def test_unknown_backend():
+    with pytest.raises(ValueError):
+        MeshDRRRenderer(biplanar_views(16), backend="vulkan")
+
+
+def test_pixel_centres_exactly_on_shared_edges_count_once(backend):
+    """Box faces' diagonals project exactly through pixel centres (|u - c| = |v - c|): the tie rule must count
+    each crossing once. Known answer: chord through the slabs |y| < h along the ray, outer h = 10, inner 8."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(20.0, 20.0, 20.0))
+    v, f = np.asarray(box.vertices), np.asarray(box.faces, dtype=np.int32)
+    mesh = TwoLayerMesh(v, 0.8 * v, f)
+    views = biplanar_views(65, field_mm=40.0)            # 0.615 mm pixels at the isocentre
+    r = MeshDRRRenderer(views, backend=backend)
+    r.add_object("box", mesh)
+    img = r.render("box", np.eye(4)[None])[0, 0]
+    uu, vv = np.meshgrid(np.arange(65.0), np.arange(65.0))
+    src, d = views[0].pixel_rays(np.stack([uu, vv], -1))
+    per_y = 1.0 / np.abs(d[..., 1])                     # ray length per mm of y
+    want = (20.0 - 0.9 * 16.0) * per_y
+    inside = (np.abs(uu - 32) <= 12) & (np.abs(vv - 32) <= 12)      # rays through both faces of both slabs
+    on_diag = inside & (np.abs(uu - 32) == np.abs(vv - 32))
+    assert on_diag.sum() == 49
+    np.testing.assert_allclose(img[inside], want[inside], rtol=0, atol=2e-3)

@@ -107,14 +107,14 @@ class _NCCCore:
         var = (w * d * d).sum(1)
         ok = var > _CONST_REL * np.maximum((w * target * target).sum(1), 1e-300)
         self.that = np.where(ok[:, None], w * d / np.sqrt(np.where(ok, var, 1.0))[:, None], 0.0)
-        self.that = self.that.astype(np.float32)
         self.w32 = None if self.w is None else self.w.astype(np.float32)
         self._that32 = np.ascontiguousarray(self.that, dtype=np.float32)
         self._wn32 = np.ascontiguousarray(w / self.sw[:, None], dtype=np.float32)
 
     def __call__(self, x):
-        """(N, V, P) -> (N, V). Three float32 passes give sum(w x t_hat), the weighted mean and mean square; rows whose variance would lose more than 3 digits to cancellation (near-constant
-        images, large offsets) are redone in float64 with two passes."""
+        """(N, V, P) -> (N, V). Three float32 passes give sum(w x t_hat), the weighted mean and the weighted
+        mean square; rows whose variance would lose more than 3 digits to cancellation (near-constant images,
+        large offsets) are redone in float64 with two passes."""
         n, v, p = x.shape
         x = x.astype(np.float32, copy=False)
         out = np.zeros((n, v))
@@ -137,7 +137,7 @@ class _NCCCore:
                 wi = np.ones(p) if self.w is None else self.w[j]
                 d = xi - (wi * xi).sum() / self.sw[j]
                 var[i] = (wi * d * d).sum() / self.sw[j]
-                num[i] = xi @ self.that[j].astype(np.float64)
+                num[i] = xi @ self.that[j]
             ok = var > _CONST_REL * np.maximum(msq, 1e-300)
             out[:, j] = np.where(ok, num / np.sqrt(np.where(ok, var, 1.0) * self.sw[j]), 0.0)
         return np.clip(out, -1.0, 1.0)

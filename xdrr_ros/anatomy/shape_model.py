@@ -10,18 +10,20 @@ the body centre), 13 points, in :data:`HANDLE_NAMES` order:
 * the spinous process tip (most posterior vertex near the mid-sagittal plane);
 * the left and right transverse process tips (most lateral vertices of the posterior elements).
 
-Variation. No population of segmented vertebrae ships with xdrr_ros, so the handle distribution is synthetic:
-published morphometric variation per region, applied to the template. Each sample draws relative changes of
-endplate width and depth (superior and inferior), anterior and posterior body height, inter-pedicular distance,
-pedicle height position, canal depth (pedicle antero-posterior position), spinous process length and
-inclination, transverse process span, and a common size factor, as independent normal variables whose
+Variation. No population of segmented vertebrae ships with xdrr_ros, so the handle distribution is
+synthetic: published morphometric variation per region, applied to the template. Each sample draws relative
+changes of endplate width and depth (superior and inferior), anterior and posterior body height,
+inter-pedicular distance, pedicle height position, canal depth (pedicle antero-posterior position), spinous
+process length and inclination, and transverse process span, as independent normal variables whose
 coefficients of variation (SD / mean) are rounded representative values of the thoracic and lumbar
-morphometry of Panjabi et al. (Spine 1991;16:888-901 and 1992;17:299-306) and the cervical data of Panjabi et
-al. (Spine 1991;16:861-869): 5-10 % for the body and canal dimensions, ~10 % for the processes (see
-:data:`VARIATION`). They are not per-level table copies; replace them by the per-level tables (or by a
-population of segmented vertebrae) when available. A seeded population of handle configurations is deformed
-from the template, PCA runs over the flattened handle displacements (about the template), and modes are kept
-up to a cumulative explained variance (default 95 %).
+morphometry of Panjabi et al. (Spine 1991;16:888-901 and 1992;17:299-306) and the cervical data of Panjabi
+et al. (Spine 1991;16:861-869): 5-10 % for the body and canal dimensions, ~10 % for the processes (see
+:data:`VARIATION`). Global size is left out by default (``size = 0``): it is the pose's uniform scale s
+(Eq. 5), and a size mode would duplicate it in the non-rigid fit. The values are not per-level table
+copies; replace them by the per-level tables (or by a population of segmented vertebrae) when available.
+A seeded population of handle configurations is deformed from the template, PCA runs over the flattened
+handle displacements (about the template), and modes are kept up to a cumulative explained variance
+(default 95 %). Limitation: one point handle per pedicle cannot express pedicle width / height.
 
 Shape. Affine MLS (``anatomy/mls.py``) is linear in the deformed handles, so with the (N, H) weight matrices
 precomputed for both layers, ``outer(u) = mean_outer + sum_k u_k modes[k, 0]`` and
@@ -50,13 +52,13 @@ HANDLE_NAMES = (
 VARIATION = {
     "cervical": dict(endplate_width=0.08, endplate_depth=0.08, body_height=0.08, interpedicular=0.07,
                      pedicle_z=0.05, canal_depth=0.09, spinous_length=0.12, spinous_incl=0.06,
-                     transverse_span=0.07, size=0.05),
+                     transverse_span=0.07, size=0.0),
     "thoracic": dict(endplate_width=0.07, endplate_depth=0.07, body_height=0.06, interpedicular=0.07,
                      pedicle_z=0.05, canal_depth=0.08, spinous_length=0.10, spinous_incl=0.06,
-                     transverse_span=0.06, size=0.05),
+                     transverse_span=0.06, size=0.0),
     "lumbar": dict(endplate_width=0.07, endplate_depth=0.07, body_height=0.06, interpedicular=0.08,
                    pedicle_z=0.05, canal_depth=0.08, spinous_length=0.10, spinous_incl=0.06,
-                   transverse_span=0.07, size=0.05),
+                   transverse_span=0.07, size=0.0),
 }
 
 

@@ -2,10 +2,11 @@
 """``xdrr bench render``: milliseconds per mesh DRR (paper Eq. 2) with and without the NCC metric, and an
 optional comparison with DiffDRR on a CT crop of the same vertebra.
 
-Rows: resolution (128, 256) x triangles per layer (~10k, ~35k; a real vertebra, DiffDRR's bundled CT L1 label
-through ``anatomy.mesh_extraction`` when available) x batch (1, 10, 20, 40 poses) x both views, each with and
-without NCC against a fixed target. ``ms_per_drr`` = wall time / (batch * views). Timings on a shared CPU are
-noisy: compare rows of one run.
+Rows: backend (cpu, gl) x resolution (128, 256) x triangles per layer (~10k, ~35k; a real vertebra, DiffDRR's
+bundled CT L1 label through ``anatomy.mesh_extraction`` when available) x batch (1, 10, 20, 40 poses) x both
+views, each with and without NCC against a fixed target. ``ms_per_drr`` = wall time / (batch * views),
+``cpu_ms_per_drr`` = process CPU time (all threads) / (batch * views), less sensitive to other load. Timings on
+a shared CPU are noisy: compare rows of one run.
 """
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ def add_arguments(parser):
     parser.add_argument("--seconds", type=float, default=0.4, help="time budget per row (default 0.4 s)")
     parser.add_argument("--lp-threads", type=int, default=None,
                         help="set LP_NUM_THREADS (llvmpipe rasteriser threads) before the GL context starts")
+    parser.add_argument("--backends", default="cpu,gl", help="renderer backends to time (default cpu,gl)")
+    parser.add_argument("--threads", type=int, default=None, help="cpu backend threads (default: CPUs)")
     parser.add_argument("--no-diffdrr", action="store_true", help="skip the DiffDRR comparison")
     parser.add_argument("--diffdrr-renderer", default="siddon", choices=("siddon", "trilinear"))
 
@@ -35,14 +38,15 @@ def _ints(text):
 
 
 def _time_call(fn, seconds, min_reps=3):
+    """(wall s, process CPU s (all threads)) per call; CPU time is less sensitive to other load."""
     fn()                                                         # warm-up (pools, JIT variants)
-    reps, t0 = 0, time.perf_counter()
+    reps, t0, c0 = 0, time.perf_counter(), time.process_time()
     while True:
         fn()
         reps += 1
         elapsed = time.perf_counter() - t0
         if reps >= min_reps and elapsed >= seconds:
-            return elapsed / reps
+            return elapsed / reps, (time.process_time() - c0) / reps
 
 
 def _random_poses(rng, n):
@@ -51,7 +55,7 @@ def _random_poses(rng, n):
     return pose_vector_to_matrix(np.c_[rng.normal(0, 2.0, (n, 3)), rng.normal(0, 4.0, (n, 3))])
 
 
-def bench_mesh(sizes, triangles, batches, seconds, log=print):
+def bench_mesh(sizes, triangles, batches, seconds, backends=("cpu", "gl"), threads=None, log=print):
     from ..drr.renderer import MeshDRRRenderer
     from ..drr.synthetic import biplanar_views, vertebra_mesh
     from ..similarity import make_metric
@@ -60,8 +64,8 @@ def bench_mesh(sizes, triangles, batches, seconds, log=print):
     rng = np.random.default_rng(0)
     for tri in triangles:
         meshes[tri] = vertebra_mesh(tri)
-    for size in sizes:
-        r = MeshDRRRenderer(biplanar_views(size))
+    for backend, size in [(b, s) for b in backends for s in sizes]:
+        r = MeshDRRRenderer(biplanar_views(size), backend=backend, threads=threads)
         for tri, (mesh, source) in meshes.items():
             name = f"v{tri}"
             r.add_object(name, mesh)
@@ -77,13 +81,16 @@ def bench_mesh(sizes, triangles, batches, seconds, log=print):
                     else:
                         def fn():
                             return r.render(name, poses)
-                    dt = _time_call(fn, seconds)
-                    row = dict(resolution=size, triangles_per_layer=int(mesh.faces.shape[0]), batch=batch,
+                    dt, cpu = _time_call(fn, seconds)
+                    row = dict(backend=backend, resolution=size, triangles_per_layer=int(mesh.faces.shape[0]),
+                               batch=batch,
                                views=len(r.views), metric_included=with_metric,
-                               ms_per_drr=round(1e3 * dt / n_img, 4), mesh=source)
+                               ms_per_drr=round(1e3 * dt / n_img, 4),
+                               cpu_ms_per_drr=round(1e3 * cpu / n_img, 4), mesh=source)
                     rows.append(row)
-                    log(f"  {size}x{size} {row['triangles_per_layer']:6d} tri/layer batch {batch:3d} "
-                        f"{'NCC ' if with_metric else '    '} {row['ms_per_drr']:.3f} ms/DRR")
+                    log(f"  {backend:3s} {size}x{size} {row['triangles_per_layer']:6d} tri/layer batch {batch:3d} "
+                        f"{'NCC ' if with_metric else '    '} {row['ms_per_drr']:.3f} ms/DRR "
+                        f"(CPU {row['cpu_ms_per_drr']:.3f} ms)")
             r.remove_object(name)
         r.release()
     return rows
@@ -132,6 +139,12 @@ def bench_diffdrr(size, renderer="siddon", label_id=31, field_mm=80.0, sid_mm=10
             "image_max": float(img.max()), "version": getattr(diffdrr, "__version__", None)}
 
 
+def _cpu_flags():
+    from ..drr import cpu_raster
+
+    return " ".join(cpu_raster.build_flags()) if cpu_raster.available() else None
+
+
 def run(args):
     if args.lp_threads is not None:
         os.environ["LP_NUM_THREADS"] = str(args.lp_threads)
@@ -141,23 +154,29 @@ def run(args):
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     load = os.getloadavg()
     log(f"GL renderer: {renderer_name()}; cpus {os.cpu_count()}; load average {load[0]:.2f}")
-    rows = bench_mesh(sizes, triangles, batches, args.seconds, log=log)
+    backends = [b.strip() for b in args.backends.split(",") if b.strip()]
+    rows = bench_mesh(sizes, triangles, batches, args.seconds, backends=backends, threads=args.threads, log=log)
 
-    def best(size, metric=True):
+    def best(size, metric=True, backend=None):
         cand = [r for r in rows if r["resolution"] == size and r["metric_included"] == metric
-                and abs(r["triangles_per_layer"] - 10000) <= 2000]
+                and abs(r["triangles_per_layer"] - 10000) <= 2000 and backend in (None, r["backend"])]
         return min(cand, key=lambda r: r["ms_per_drr"]) if cand else None
 
     top = best(256) or best(max(sizes))
+    per_backend = {b: (lambda t: None if t is None else round(1e3 / t["ms_per_drr"], 1))(best(256, backend=b))
+                   for b in backends}
     result = {
         "configs": rows,
         "drr_per_second": None if top is None else round(1e3 / top["ms_per_drr"], 1),
         "drr_per_second_config": top,
+        "drr_per_second_by_backend": per_backend,
         "gl_renderer": renderer_name(),
+        "cpu_raster_flags": _cpu_flags(),
         "machine": {"cpu_count": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)),
                     "platform": platform.platform(), "processor": platform.processor(),
                     "load_average_at_start": [round(x, 2) for x in load],
-                    "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS")},
+                    "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
+                    "note": "shared machine: other processes were running; compare rows of one run"},
         "diffdrr": None,
         "diffdrr_ratio": None,
     }

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..anatomy.labels import neighbours, sort_cranial_to_caudal
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
-from ..registration import RegistrationConfig, register
+from ..registration import COARSE_SUFFIX, RegistrationConfig, add_registration_object, register
 from .patches import patch_views
 
 METRICS = ("SSD", "NCC", "NGI", "NCC_GRAD", "NMI")
@@ -79,8 +79,11 @@ def random_starts(n, seed, t_range=5.0, r_range=10.0):
 
 
 def run_separation(case, levels=DEFAULT_LEVELS, metrics=METRICS, trials=10, seed=0, config=None,
-                   patch_size=64, field_mm=100.0, progress=print):
-    """Run the experiment; returns the JSON-ready document (see module docstring)."""
+                   patch_size=64, field_mm=100.0, progress=print, full_model=False):
+    """Run the experiment; returns the JSON-ready document (see module docstring).
+
+    Targets are always rendered from the full ground-truth meshes; the registered model is the decimated
+    twin (``config.coarse_faces`` faces per layer, for speed) unless ``full_model``."""
     from ..drr.renderer import MeshDRRRenderer
 
     cfg = config or RegistrationConfig()
@@ -89,7 +92,10 @@ def run_separation(case, levels=DEFAULT_LEVELS, metrics=METRICS, trials=10, seed
     first = case.vertebrae[levels[0]]
     renderer = MeshDRRRenderer(patch_views(case.views, first.pose[:3, 3], patch_size, field_mm))
     for lv, m in case.vertebrae.items():
-        renderer.add_object(lv, m.mesh)
+        if lv in levels and not full_model:  # the registered model: decimated twin (RegistrationConfig)
+            add_registration_object(renderer, lv, m.mesh, coarse_faces=cfg.coarse_faces)
+        else:
+            renderer.add_object(lv, m.mesh)
     rows, examples, per_trial = [], {}, []
     t0 = time.perf_counter()
     for lv in levels:
@@ -138,7 +144,9 @@ def run_separation(case, levels=DEFAULT_LEVELS, metrics=METRICS, trials=10, seed
         "source": case.source, "levels": levels, "metrics": list(metrics), "trials": int(trials),
         "seed": int(seed), "patch_size": int(patch_size), "field_mm": float(field_mm),
         "start_ranges": {"translation_mm": 5.0, "rotation_deg": 10.0}, "success_threshold_mm": SUCCESS_MM,
-        "config": asdict(cfg), "triangles": {lv: int(renderer.n_triangles(lv)) for lv in levels},
+        "config": asdict(cfg), "triangles_target": {lv: int(renderer.n_triangles(lv)) for lv in levels},
+        "triangles_model": {lv: int(renderer.n_triangles(lv + COARSE_SUFFIX if lv + COARSE_SUFFIX in
+                                                         renderer.object_names else lv)) for lv in levels},
         "rows": rows, "mean_rms_mm": mean,
         "mean_success_rate": {c: {m: float(np.mean([r["success_rate"] for r in rows
                                                      if r["condition"] == c and r["metric"] == m]))
@@ -191,14 +199,16 @@ def plot_convergence(examples, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    for ex in examples:
-        ax.plot(np.arange(1, len(ex["history"]) + 1), ex["history"],
-                label=f"{ex['level']} {ex['condition']} {ex['metric']} (RMS {ex['rms_mm']:.2f} mm)")
-    ax.set_xlabel("CMA-ES iteration (population 10)")
-    ax.set_ylabel("best -cost of the iteration (Eq. 4)")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    metrics = list(dict.fromkeys(ex["metric"] for ex in examples))
+    fig, axes = plt.subplots(1, max(1, len(metrics)), figsize=(4.2 * max(1, len(metrics)), 3.4), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for ex in (e for e in examples if e["metric"] == metric):
+            ax.plot(np.arange(1, len(ex["history"]) + 1), ex["history"],
+                    label=f"{ex['level']} {ex['condition']} (RMS {ex['rms_mm']:.2f} mm)")
+        ax.set_title(f"{metric}: best -cost per iteration (Eq. 4, Fig. 9)", fontsize=8)
+        ax.set_xlabel("CMA-ES iteration (population 10)", fontsize=8)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -215,6 +225,9 @@ def add_arguments(parser):
     parser.add_argument("--field-mm", type=float, default=100.0, help="patch field of view in mm")
     parser.add_argument("--popsize", type=int, default=None)
     parser.add_argument("--max-evaluations", type=int, default=None)
+    parser.add_argument("--restarts", type=int, default=0, help="CMA-ES restarts on low confidence (default 0)")
+    parser.add_argument("--full-model", action="store_true",
+                        help="register the full ground-truth mesh instead of its decimated twin (slow)")
     parser.add_argument("--synthetic", action="store_true",
                         help="use synthetic stacked vertebrae instead of the real-CT phantom (development)")
 
@@ -230,10 +243,13 @@ def run(args):
     missing = [lv for lv in levels if lv not in case.vertebrae]
     if missing:
         print(f"levels not in the case (skipped): {missing}")
-    cfg = RegistrationConfig()
+    # one CMA-ES run per start, as the paper (the restart rule keys on NCC to the target, which is low by
+    # construction in the superimposed condition)
+    cfg = RegistrationConfig(restarts=args.restarts)
     over = {k: v for k, v in (("popsize", args.popsize), ("max_evaluations", args.max_evaluations)) if v}
     cfg = RegistrationConfig(**{**asdict(cfg), **over})
-    doc = run_separation(case, levels, metrics, args.trials, args.seed, cfg, args.patch_size, args.field_mm)
+    doc = run_separation(case, levels, metrics, args.trials, args.seed, cfg, args.patch_size, args.field_mm,
+                         full_model=args.full_model)
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=1))

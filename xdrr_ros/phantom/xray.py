@@ -14,7 +14,9 @@ on 2 cores.
 
 Detector: I/I0 = exp(-L); optional scatter (a Gaussian-blurred fraction of the primary added), optional
 Poisson noise (``photons`` per unexposed pixel, seeded), then log-domain ``-log(I/I0)``; the display image
-is that value windowed to [0, 1] between its 0.5 and 99.8 percentiles, so bone is BRIGHT as on a radiograph.
+is that value, unsharp-masked like a clinical radiograph's processing (minus 0.8 x its Gaussian blur of
+sigma 30 px at 1024 px, keeps bone edges visible under the thick shoulders), windowed to [0, 1] between its
+0.5 and 99.8 percentiles: bone is BRIGHT as on a radiograph.
 """
 from __future__ import annotations
 
@@ -58,14 +60,16 @@ def line_integrals(mu, affine, view):
     e_row, e_col = cols[:, others[0]], cols[:, others[1]]  # slice array [row=others[0], col=others[1]]
     p = view.p
     out = np.zeros((view.height, view.width), np.float32)
+    planes = np.ascontiguousarray(np.moveaxis(mu, m, 0))  # planes[s] = slice s along axis m
+    nonempty = planes.reshape(len(planes), -1).max(axis=1) > 0
     for s in range(mu.shape[m]):
-        sl = np.take(mu, s, axis=m)
-        if not sl.any():
+        sl = planes[s]
+        if not nonempty[s]:
             continue
         origin = a[:3, 3] + cols[:, m] * s
         # (x = col, y = row, 1) -> detector homogeneous
         h = p @ np.array([[*e_col, 0.0], [*e_row, 0.0], [*origin, 1.0]]).T
-        out += cv2.warpPerspective(np.ascontiguousarray(sl), h, (view.width, view.height),
+        out += cv2.warpPerspective(sl, h, (view.width, view.height),
                                    flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
     # path length per slab: spacing_m / |cos(ray, axis m)|
     vv, uu = np.mgrid[0:view.height, 0:view.width]
@@ -89,9 +93,15 @@ def detector_response(line_integral, photons=None, scatter_fraction=0.0, scatter
     return (-np.log(total)).astype(np.float32)
 
 
-def display_image(log_image, window=None, percentiles=(0.5, 99.8)):
-    """Window -log(I/I0) to [0, 1] (bone bright) -> (display float32, (lo, hi))."""
+def display_image(log_image, window=None, percentiles=(0.5, 99.8), unsharp=0.8, unsharp_sigma_px=None):
+    """Unsharp-mask and window -log(I/I0) to [0, 1] (bone bright) -> (display float32, (lo, hi)).
+    ``unsharp_sigma_px`` defaults to 30 px per 1024 px of image width."""
+    import cv2
+
     img = np.asarray(log_image, np.float32)
+    if unsharp:
+        sigma = unsharp_sigma_px or 30.0 * img.shape[1] / 1024.0
+        img = img - np.float32(unsharp) * cv2.GaussianBlur(img, (0, 0), sigma)
     if window is None:
         lo, hi = np.percentile(img, percentiles)
     else:

@@ -14,8 +14,9 @@ Coarse-to-fine (``stages``): each stage names the mesh ('coarse': a decimated tw
 block-averaged by it and the views get the matching patch transform, ``view.with_patch_transform``); each
 later stage restarts CMA-ES from the previous best with ``refine_sigma`` times the initial step sizes. The
 renderer's cost is mostly triangles, so the decimated mesh is what buys speed (measured: 20k -> 2.4k
-triangles per DRR is ~10x faster, while 128^2 -> 32^2 pixels is < 2x). ``restarts``: extra runs from the best point with new
-seeds when the confidence stays below ``low_confidence`` (kept only if they improve the cost).
+triangles per DRR is ~10x faster, while 128^2 -> 32^2 pixels is < 2x). ``restarts``: extra CMA-ES runs with new
+seeds when the confidence stays below ``low_confidence`` (from the initial pose by default; kept only if
+they improve the cost). Restarts run at the last stage only.
 """
 from __future__ import annotations
 
@@ -49,19 +50,22 @@ class RegistrationConfig:
     sigma_shape_sd: float = 1.0
     tol_translation_mm: float = 0.05    # stabilised when every CMA std is below these
     tol_rotation_deg: float = 0.1
-    tol_scale: float = 0.0005
-    tol_shape_sd: float = 0.02
-    max_evaluations: int = 1500         # cap over all levels and restarts
+    tol_scale: float = 0.001
+    tol_shape_sd: float = 0.05
+    max_evaluations: int | None = None  # cap over all stages and restarts; None: 250 per parameter
     # stages, coarse -> fine: (mesh, image downsampling factor); mesh 'coarse' = the object name + COARSE
     # suffix when the renderer holds it (see add_registration_object), else the object itself
     stages: tuple = (("coarse", 1),)
     refine_sigma: float = 0.1           # initial step sizes of later stages, relative to the first stage
     coarse_tol_factor: float = 4.0      # tolerances of all stages but the last are this many times looser
     coarse_faces: int = 1500            # faces per layer of the coarse mesh (add_registration_object)
-    restarts: int = 0
-    restart_sigma: float = 0.5
+    pose_first: bool = True             # non-rigid: fit (t, r, s) on the mean shape before all parameters
+    refine_pose_sigma: float = 0.25     # pose step sizes of the full non-rigid run after pose_first, relative
+    restarts: int = 1                   # extra runs only while confidence < low_confidence
+    restart_sigma: float = 1.0          # initial step sizes of a restart, relative
+    restart_from: str = "initial"       # 'initial' (independent restart, new seed) | 'best'
     seed: int = 0
-    low_confidence: float = 0.8
+    low_confidence: float = 0.9
     failed_confidence: float = 0.3
     bound_fraction: float = 0.02        # |dv| within this share of the bound counts as "at the bound"
 
@@ -110,7 +114,23 @@ class _Run:
     history_best: list = field(default_factory=list)
 
 
-def _cma_run(cost, param, x0, stds, lower, upper, tol, popsize, max_evals, seed):
+def _cma_run(cost, param, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=None):
+    """One CMA-ES run over the coordinates ``free`` (bool mask; others fixed at x0) -> _Run (full vectors)."""
+    x_full = np.asarray(x0, dtype=float).copy()
+    if free is not None and not np.all(free):
+        free = np.asarray(free, dtype=bool)
+
+        def sub_cost(xs):
+            full = np.repeat(x_full[None], len(xs), axis=0)
+            full[:, free] = xs
+            return cost(full)
+
+        run = _cma_run(sub_cost, param, x_full[free], stds[free], lower[free], upper[free], tol[free], popsize,
+                       max_evals, seed)
+        best = x_full.copy()
+        best[free] = run.best_x
+        run.best_x = best
+        return run
     import cma
 
     opts = {
@@ -184,6 +204,8 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
             raise ValueError("non-rigid registration needs shape_model")
         n_modes = shape_model.n_modes
     param = Parametrisation(cfg.mode, n_modes)
+    if cfg.max_evaluations is None:
+        cfg = replace(cfg, max_evaluations=250 * param.size)
     x_id = param.identity()
     bound = param.per_kind(cfg.translation_range_mm + cfg.margin_mm, cfg.rotation_range_deg + cfg.margin_deg,
                            cfg.scale_bound, cfg.shape_bound_sd)
@@ -216,6 +238,22 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
                                     _block_average(np.asarray(weights, np.float32), int(f)))
             sig = stds * (1.0 if li == 0 else cfg.refine_sigma)
             level_tol = tol * (cfg.coarse_tol_factor if li < n_levels - 1 else 1.0)
+            if li == 0 and param.k and cfg.pose_first:
+                # non-rigid: the pose (t, r, s) on the mean shape first, then everything with the pose's step
+                # sizes reduced to refine_pose_sigma
+                t_stage = time.perf_counter()
+                free = np.arange(param.size) < 7
+                run = _cma_run(cost, param, x, sig, lower, upper, tol * cfg.coarse_tol_factor, cfg.popsize,
+                               max(cfg.popsize, (cfg.max_evaluations - evals) // 3), cfg.seed + 31, free)
+                evals += run.evaluations
+                iters += run.iterations
+                history += run.history
+                history_best += list(np.minimum.accumulate(run.history))
+                x, best_f = run.best_x, run.best_f
+                stage_log.append({"object": obj, "downsample": int(f), "parameters": "pose",
+                                  "evaluations": run.evaluations, "iterations": run.iterations,
+                                  "stop_reason": run.stop_reason, "seconds": time.perf_counter() - t_stage})
+                sig = np.where(free, sig * cfg.refine_pose_sigma, sig)
             budget = cfg.max_evaluations - evals
             t_stage = time.perf_counter()
             if li < n_levels - 1:  # keep at least half of what is left for the finer levels
@@ -225,9 +263,9 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
             iters += run.iterations
             history += run.history
             x, best_f = run.best_x, run.best_f
-            stage_log.append({"object": obj, "downsample": int(f), "evaluations": run.evaluations,
-                              "iterations": run.iterations, "stop_reason": run.stop_reason,
-                              "seconds": time.perf_counter() - t_stage})
+            stage_log.append({"object": obj, "downsample": int(f), "parameters": "all",
+                              "evaluations": run.evaluations, "iterations": run.iterations,
+                              "stop_reason": run.stop_reason, "seconds": time.perf_counter() - t_stage})
             history_best += list(np.minimum.accumulate(run.history))
             converged, stop_reason = run.converged, run.stop_reason
             cost_fine = cost
@@ -237,7 +275,8 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
             conf = confidence_from_ncc([ncc(img[0, i], targets[i]) for i in range(len(views))])
             if conf >= cfg.low_confidence or evals + cfg.popsize > cfg.max_evaluations:
                 break
-            run = _cma_run(cost_fine, param, x, stds * cfg.restart_sigma, lower, upper, tol, cfg.popsize,
+            x_start = x_id if cfg.restart_from == "initial" else x
+            run = _cma_run(cost_fine, param, x_start, stds * cfg.restart_sigma, lower, upper, tol, cfg.popsize,
                            cfg.max_evaluations - evals, cfg.seed + 104729 * (ri + 1))
             evals += run.evaluations
             iters += run.iterations

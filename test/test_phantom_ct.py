@@ -1,0 +1,50 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Real-CT loading: LPS affine, labels, complete levels."""
+import numpy as np
+import pytest
+
+from xdrr_ros.phantom.ct import RAS_TO_LPS, find_complete_levels, load_ct, read_structures
+
+EXPECTED = ("T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2")
+
+
+@pytest.fixture(scope="module")
+def ct():
+    return load_ct()
+
+
+def test_complete_levels_and_ids(ct):
+    assert ct.complete_levels == EXPECTED
+    ids = read_structures()
+    assert ids["T1"] == 43 and ids["L1"] == 31 and ids["L2"] == 30 and ids["C7"] == 44
+    for cut in ("C7", "L3"):
+        assert cut in ct.level_ids and cut not in ct.complete_levels
+
+
+def test_affine_is_lps(ct):
+    import nibabel as nib
+
+    from xdrr_ros.phantom.ct import data_dir
+
+    ras = nib.load(str(data_dir() / "cxr.nii.gz")).affine
+    np.testing.assert_allclose(ct.affine, RAS_TO_LPS @ ras)
+    np.testing.assert_allclose(ct.spacing, [0.703125, 0.703125, 2.5])
+    # superior is +z; T1 above L2; the spine is posterior of the volume centre (y > ... ) in LPS
+    assert ct.label_points("T1")[:, 2].mean() > ct.label_points("L2")[:, 2].mean()
+    ijk = np.array([[10.0, 20.0, 30.0]])
+    np.testing.assert_allclose(ct.world_to_voxel(ct.voxel_to_world(ijk)), ijk, atol=1e-9)
+
+
+def test_hu_clamped_and_cached(ct):
+    assert ct.hu.dtype == np.float32 and ct.hu.min() >= -1000.0 and ct.hu.max() > 1000
+    assert load_ct() is ct
+    assert not ct.hu.flags.writeable
+
+
+def test_cut_detection_synthetic():
+    lab = np.zeros((20, 20, 20), np.uint8)
+    lab[5:10, 5:10, 0:6] = 1          # big cross-section on the first slice: cut
+    lab[5:10, 5:10, 8:14] = 2         # inside: complete
+    lab[8:10, 8:9, 14:20] = 2         # thin process grazing the last slice (< 25 %): still complete
+    lab[0:3, 5:10, 8:12] = 3          # touches a side: cut
+    assert find_complete_levels(lab, {"T1": 1, "T2": 2, "T3": 3}) == ("T2",)

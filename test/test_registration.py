@@ -1,0 +1,147 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""CMA-ES registration (paper Eq. 4-5): known answers on a synthetic vertebra, small patches, seeded."""
+import numpy as np
+import pytest
+
+from xdrr_ros.anatomy.shape_model import build_shape_model
+from xdrr_ros.drr.renderer import MeshDRRRenderer
+from xdrr_ros.evaluation.separation import landmark_rms
+from xdrr_ros.evaluation.synthetic import biplanar_views, synthetic_vertebra, world_pose
+from xdrr_ros.geometry.pose import apply_transform, pose_vector_to_matrix
+from xdrr_ros.registration import (COARSE_SUFFIX, Parametrisation, RegistrationConfig, RegistrationResult,
+                                   RegistrationStatus, add_registration_object, downsampled_views, register)
+from xdrr_ros.registration.result import classify, confidence_from_ncc
+
+SIZE = 48
+
+
+@pytest.fixture(scope="module")
+def scene():
+    m = synthetic_vertebra()
+    views = biplanar_views(size=SIZE, patch_mm=110)
+    r = MeshDRRRenderer(views)
+    add_registration_object(r, "v", m.mesh, coarse_faces=1500)
+    gt = world_pose((3.0, -2.0, 5.0), (1.0, 2.0, -1.0))
+    return m, views, r, gt, r.render("v", gt[None])[0]
+
+
+def test_status_values_match_message_constants():
+    assert [int(s) for s in RegistrationStatus] == [0, 1, 2, 3]
+    assert [s.name for s in RegistrationStatus] == ["OK", "LOW_CONFIDENCE", "FAILED", "SKIPPED"]
+    res = RegistrationResult.skipped(np.eye(4), "no patch")
+    assert res.status == RegistrationStatus.SKIPPED and res.to_dict()["status_code"] == 3
+
+
+def test_classify_rules():
+    assert classify(0.99, True, [])[0] == RegistrationStatus.OK
+    assert classify(0.99, False, [])[0] == RegistrationStatus.LOW_CONFIDENCE
+    assert classify(0.99, True, ["tx"])[0] == RegistrationStatus.LOW_CONFIDENCE
+    assert classify(0.5, True, [])[0] == RegistrationStatus.LOW_CONFIDENCE
+    assert classify(0.1, True, [])[0] == RegistrationStatus.FAILED
+    assert confidence_from_ncc([0.9, 0.95]) == pytest.approx(0.9)
+    assert confidence_from_ncc([-0.2, 0.9]) == 0.0
+
+
+def test_candidate_pose_rotates_about_the_vertebra_frame():
+    t0 = world_pose((0, 0, 30), (10, 20, 30))
+    p = Parametrisation("rigid").poses(t0, np.array([[0, 0, 0, 5, -7, 9.0]]))[0]
+    np.testing.assert_allclose(p[:3, 3], t0[:3, 3])  # a pure rotation keeps the body centre
+    np.testing.assert_allclose(p, t0 @ pose_vector_to_matrix([0, 0, 0, 5, -7, 9.0]))
+    par = Parametrisation("nonrigid", 3)
+    assert par.size == 10 and par.names[6] == "s" and par.identity()[6] == 1.0
+
+
+def test_downsampled_views_sample_block_centres(scene):
+    _, views, _, gt, _ = scene
+    coarse = downsampled_views(views, 2)
+    pt = gt[:3, 3] + np.array([7.0, -3.0, 11.0])
+    for v, c in zip(views, coarse):
+        assert (c.width, c.height) == (SIZE // 2, SIZE // 2)
+        np.testing.assert_allclose(c.project(pt), (v.project(pt) + 0.5) / 2 - 0.5, atol=1e-9)
+
+
+def test_rigid_recovers_known_pose(scene):
+    m, views, r, gt, target = scene
+    assert COARSE_SUFFIX and ("v" + COARSE_SUFFIX) in r.object_names
+    init = gt @ pose_vector_to_matrix([4.0, -3.0, 2.5, -8.0, 6.0, 7.0])
+    res = register(r, "v", views, target, init, RegistrationConfig(seed=1), landmarks_local=m.landmarks_local)
+    err = landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local))
+    assert err < 0.5, (err, res.message)
+    assert res.status == RegistrationStatus.OK, res.message
+    assert res.confidence > 0.9 and res.converged
+    assert res.evaluations == 10 * res.iterations == 10 * len(res.history)
+    assert np.all(np.diff(res.history_best) <= 0)
+    assert res.similarity_per_view.shape == (2,)
+    assert res.cost == pytest.approx(res.similarity_per_view.sum())
+    # the renderer's views are restored
+    assert r.views == views
+
+
+def test_rigid_coarse_to_fine_with_downsampling(scene):
+    m, views, r, gt, target = scene
+    init = gt @ pose_vector_to_matrix([-3.0, 2.0, 4.0, 5.0, -6.0, 3.0])
+    cfg = RegistrationConfig(seed=2, metric="NGI", stages=(("coarse", 2), ("full", 1)), max_evaluations=1500)
+    res = register(r, "v", views, target, init, cfg, landmarks_local=m.landmarks_local)
+    assert [s["downsample"] for s in res.stages] == [2, 1]
+    assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
+
+
+def test_nonrigid_recovers_known_shape():
+    m = synthetic_vertebra()
+    sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)
+    views = biplanar_views(size=SIZE, patch_mm=110)
+    r = MeshDRRRenderer(views)
+    r.add_object("v", m.mesh, modes=sm.modes)
+    gt = world_pose((2.0, 1.0, -3.0), (0.5, -1.0, 1.0))
+    u_gt = np.array([1.2, -0.8, 0.6])
+    target = r.render("v", gt[None], u_gt[None])[0]
+    init = gt @ pose_vector_to_matrix([1.5, -1.0, 1.0, 2.0, -3.0, 2.0])
+    res = register(r, "v", views, target, init, RegistrationConfig(mode="nonrigid", seed=0, max_evaluations=3000),
+                   shape_model=sm)
+    fitted = apply_transform(res.pose, sm.outer(res.shape_coefficients))
+    truth = apply_transform(gt, sm.outer(u_gt))
+    assert np.linalg.norm(fitted - truth, axis=1).mean() < 0.3, res.shape_coefficients
+    assert res.landmarks_world.shape == (4, 3)
+    assert res.status != RegistrationStatus.FAILED
+
+
+def test_blank_target_fails(scene):
+    m, views, r, gt, target = scene
+    res = register(r, "v", views, np.zeros_like(target), gt)
+    assert res.status == RegistrationStatus.FAILED and "blank" in res.message
+    np.testing.assert_array_equal(res.pose, gt)
+    bad = target.copy()
+    bad[0, 0, 0] = np.nan
+    assert register(r, "v", views, bad, gt).status == RegistrationStatus.FAILED
+
+
+def test_model_outside_the_patch_fails(scene):
+    m, views, r, gt, target = scene
+    far = gt.copy()
+    far[:3, 3] += [0.0, 0.0, 300.0]
+    res = register(r, "v", views, target, far)
+    assert res.status == RegistrationStatus.FAILED and "does not project" in res.message
+
+
+@pytest.mark.parametrize("kind", ["noise", "elsewhere"])
+def test_wrong_target_is_not_ok(scene, kind):
+    m, views, r, gt, target = scene
+    if kind == "noise":
+        wrong = np.random.default_rng(5).random(target.shape).astype(np.float32)
+    else:  # the same vertebra 25 mm away (out of the search bounds), superimposed on nothing
+        wrong = r.render("v", (gt @ pose_vector_to_matrix([0, 0, 25.0, 0, 0, 0]))[None])[0]
+    res = register(r, "v", views, wrong, gt, RegistrationConfig(seed=3, max_evaluations=400))
+    assert res.status in (RegistrationStatus.FAILED, RegistrationStatus.LOW_CONFIDENCE), res.message
+
+
+def test_registrar_rigid_and_unknown_level(scene):
+    from xdrr_ros.registration import VertebraRegistrar
+
+    m, views, _, gt, target = scene
+    reg = VertebraRegistrar(RegistrationConfig(seed=4))
+    sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=200, seed=0).truncated(2)
+    reg.add_model("L1", m.mesh, m.landmarks_local, shape_model=sm)
+    assert reg.levels == ("L1",)
+    res = reg.register("L1", views, target, gt @ pose_vector_to_matrix([2.0, -2.0, 1.0, 4.0, 3.0, -5.0]))
+    assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
+    assert reg.register("T3", views, target, gt).status == RegistrationStatus.SKIPPED

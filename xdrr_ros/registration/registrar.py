@@ -1,0 +1,63 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""A long-lived helper for the registration node: one renderer, the vertebra models added once, then one
+:func:`~xdrr_ros.registration.optimiser.register` call per vertebra and frame.
+
+    reg = VertebraRegistrar(RegistrationConfig())
+    reg.add_model("L1", mesh, landmarks_local, shape_model=None)       # once per level
+    result = reg.register("L1", patch_views, targets, initial_pose)    # per frame (patch views + DRR patches)
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .optimiser import RegistrationConfig, add_registration_object, register
+from .result import RegistrationResult
+
+
+class VertebraRegistrar:
+    """Holds a :class:`~xdrr_ros.drr.renderer.MeshDRRRenderer` and the models; not thread-safe (one GL
+    context per process: call from one thread)."""
+
+    def __init__(self, config=None, renderer=None):
+        self.config = config or RegistrationConfig()
+        self._renderer = renderer
+        self._models = {}
+
+    def _ensure_renderer(self, views):
+        if self._renderer is None:
+            from ..drr.renderer import MeshDRRRenderer
+
+            self._renderer = MeshDRRRenderer(list(views))
+        return self._renderer
+
+    @property
+    def levels(self):
+        """Labels of the models added."""
+        return tuple(self._models)
+
+    def add_model(self, label, mesh, landmarks_local, shape_model=None, views=None):
+        """Add (or replace) the model of ``label``: its :class:`TwoLayerMesh` in the local frame, its
+        landmarks (4, 3) and optionally its :class:`ShapeModel` (needed for non-rigid). ``views``: any valid
+        views to create the renderer with when this is the first model (else a dummy view is used)."""
+        if views is None and self._renderer is None:
+            from ..geometry.projection import ProjectionModel
+
+            views = [ProjectionModel(np.hstack([np.eye(3), [[0.0], [0.0], [1000.0]]]), 8, 8)]
+        r = self._ensure_renderer(views)
+        modes = None if shape_model is None else shape_model.modes
+        add_registration_object(r, label, mesh, modes=modes, coarse_faces=self.config.coarse_faces)
+        self._models[label] = (np.asarray(landmarks_local, dtype=float), shape_model)
+
+    def register(self, label, views, targets, initial_pose, weights=None, **overrides):
+        """Register ``label`` onto ``targets`` (V, H, W) seen through the patch ``views``; ``overrides`` replace
+        :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``)."""
+        if label not in self._models:
+            return RegistrationResult.skipped(initial_pose, f"no model for {label}")
+        landmarks, shape_model = self._models[label]
+        cfg = replace(self.config, **overrides) if overrides else self.config
+        if cfg.mode == "nonrigid" and shape_model is None:
+            return RegistrationResult.skipped(initial_pose, f"{label}: non-rigid needs a shape model")
+        return register(self._renderer, label, views, targets, initial_pose, cfg, weights=weights,
+                        shape_model=shape_model if cfg.mode == "nonrigid" else None, landmarks_local=landmarks)
