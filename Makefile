@@ -20,5 +20,6 @@ test: setup
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; exit $$rc
 
 bench: setup
+	$(RUN) pip install -q --no-deps -r requirements-bench.txt
 	@if [ -z "$(BENCHES)" ]; then echo "no benchmarks in bench/"; exit 1; fi
 	@set -e; for b in $(BENCHES); do echo "== $$b"; $(RUN) python "$$b"; done

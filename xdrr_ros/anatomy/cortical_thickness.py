@@ -83,36 +83,65 @@ def thickness_map(vertices, region, region_thickness=None, n_controls=400, smoot
     return np.clip(tps(v), *THICKNESS_RANGE_MM)
 
 
-def ray_mesh_distance(origins, directions, vertices, faces, chunk=128, eps=1e-6):
+def _moller_trumbore(o, d, p0, e1, e2, eps=1e-9):
+    """Ray parameters t (..., F) of rays o, d (..., 1, 3) against triangles (..., F, 3); inf where missed."""
+    pvec = np.cross(d, e2)
+    det = np.sum(pvec * e1, axis=-1)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tvec = o - p0
+    u = np.sum(tvec * pvec, axis=-1) * inv
+    qvec = np.cross(tvec, e1)
+    w = np.sum(qvec * d, axis=-1) * inv
+    t = np.sum(qvec * e2, axis=-1) * inv
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 1e-4)
+    return np.where(hit, t, np.inf)
+
+
+def ray_mesh_distance(origins, directions, vertices, faces, max_distance=None, chunk=128):
     """Distance along each ray (origins (R, 3), unit directions (R, 3)) to its first crossing of the mesh
-    (Moller-Trumbore, all faces, numpy, chunked); inf where it misses."""
+    (Moller-Trumbore, numpy); inf where it misses. With ``max_distance`` only the faces near each origin (a
+    k-d tree of face centroids, radius max_distance + the largest face radius) are tested and hits farther
+    than max_distance count as misses (much faster)."""
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
+    origins = np.asarray(origins, float)
+    directions = np.asarray(directions, float)
     p0, e1, e2 = v[f[:, 0]], v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
     out = np.full(len(origins), np.inf)
-    for s in range(0, len(origins), chunk):
-        o = np.asarray(origins[s:s + chunk], float)[:, None, :]
-        d = np.asarray(directions[s:s + chunk], float)[:, None, :]
-        pvec = np.cross(d, e2[None])
-        det = np.einsum("rfk,fk->rf", pvec, e1)
-        ok = np.abs(det) > eps
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tvec = o - p0[None]
-        u = np.einsum("rfk,rfk->rf", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1[None])
-        w = np.einsum("rfk,rk->rf", qvec, d[:, 0]) * inv
-        t = np.einsum("rfk,fk->rf", qvec, e2) * inv
-        hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 1e-4)
-        out[s:s + chunk] = np.where(hit, t, np.inf).min(axis=1)
+    if max_distance is None:
+        for s in range(0, len(origins), chunk):
+            t = _moller_trumbore(origins[s:s + chunk, None], directions[s:s + chunk, None], p0[None], e1[None],
+                                 e2[None])
+            out[s:s + chunk] = t.min(axis=1)
+        return out
+    from scipy.spatial import cKDTree
+
+    centroid = v[f].mean(axis=1)
+    radius = np.linalg.norm(v[f] - centroid[:, None], axis=2).max()
+    lists = cKDTree(centroid).query_ball_point(origins, r=max_distance + radius)
+    k = max(1, max(len(x) for x in lists))
+    idx = np.full((len(origins), k), len(f), np.int64)
+    for i, x in enumerate(lists):
+        idx[i, :len(x)] = x
+    pad = lambda a: np.vstack([a, np.full((1, 3), np.nan)])  # noqa: E731 - padded face gives no hit
+    p0, e1, e2 = pad(p0), pad(e1), pad(e2)
+    with np.errstate(invalid="ignore"):
+        for s in range(0, len(origins), 4 * chunk):
+            sl = idx[s:s + 4 * chunk]
+            t = _moller_trumbore(origins[s:s + 4 * chunk, None], directions[s:s + 4 * chunk, None], p0[sl],
+                                 e1[sl], e2[sl])
+            out[s:s + 4 * chunk] = np.nan_to_num(t, nan=np.inf).min(axis=1)
+    out[out > max_distance] = np.inf
     return out
 
 
-def wall_thickness(vertices, faces, normals=None, offset_mm=1e-3):
+def wall_thickness(vertices, faces, normals=None, offset_mm=1e-3, max_distance=None):
     """Local wall thickness (N,) mm at each vertex: distance from the vertex along the inward normal to the
-    next crossing of the surface (inf if none)."""
+    next crossing of the surface (inf if none, or farther than ``max_distance``)."""
     v = np.asarray(vertices, float)
     n = vertex_normals(v, faces) if normals is None else np.asarray(normals, float)
-    return ray_mesh_distance(v - offset_mm * n, -n, v, faces) + offset_mm
+    return ray_mesh_distance(v - offset_mm * n, -n, v, faces, max_distance=max_distance) + offset_mm
 
 
 def clamp_thin_walls(thickness, wall, factor=2.0, keep_fraction=0.45):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cortical_thickness import (classify_regions, clamp_thin_walls, thickness_map, vertex_normals,
+from .cortical_thickness import (THICKNESS_RANGE_MM, classify_regions, clamp_thin_walls, thickness_map, vertex_normals,
                                  wall_thickness)
 from .vertebra import TwoLayerMesh
 
@@ -36,7 +36,8 @@ def build_two_layer(outer_local, faces, landmarks_local, region_thickness=None, 
     normals = vertex_normals(outer, faces)
     region = classify_regions(outer, normals, landmarks_local)
     t = thickness_map(outer, region, region_thickness, seed=seed)
-    wall = wall_thickness(outer, faces, normals)
+    # only walls thinner than 2 x the thickest cortex matter for the clamp: local faces suffice
+    wall = wall_thickness(outer, faces, normals, max_distance=2.0 * THICKNESS_RANGE_MM[1] + 0.5)
     t, flagged = clamp_thin_walls(t, wall)
     inner = outer - t[:, None] * normals
     return TwoLayerMesh(outer, inner, faces, t), TwoLayerReport(region, wall, flagged)

@@ -15,7 +15,8 @@ _lock = threading.Lock()
 _context = None
 
 
-def _raise_malloc_thresholds():
+def raise_malloc_thresholds():
+    """Raise glibc's mmap / trim thresholds (64 MiB / 256 MiB) once; True when both took effect."""
     libc_name = ctypes.util.find_library("c")
     if not libc_name:
         return False
@@ -34,7 +35,7 @@ def shared_context():
         if _context is None:
             import moderngl
 
-            _raise_malloc_thresholds()
+            raise_malloc_thresholds()
             _context = moderngl.create_standalone_context(backend="egl", require=450)
         return _context
 

@@ -151,13 +151,35 @@ class _Object:
         self._gl = []
 
 
+SOFTWARE_GL_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
+
+
+def choose_backend():
+    """The backend ``"auto"`` means: ``$XDRR_DRR_BACKEND`` if set; ``"gl"`` when EGL gives a hardware GPU;
+    else ``"cpu"`` when the C rasteriser builds (faster than Mesa's llvmpipe); else ``"gl"`` on llvmpipe."""
+    import os
+
+    from . import cpu_raster
+
+    forced = os.environ.get("XDRR_DRR_BACKEND", "").strip().lower()
+    if forced:
+        return forced
+    try:
+        from .gl_context import renderer_name
+
+        if not any(word in renderer_name().lower() for word in SOFTWARE_GL_RENDERERS):
+            return "gl"
+    except Exception:  # noqa: BLE001 - no usable EGL at all: the CPU rasteriser is the only option
+        return "cpu"
+    return "cpu" if cpu_raster.available() else "gl"
+
+
 class MeshDRRRenderer:
     """Renders two-layer meshes into DRRs for a set of views (all the same width/height).
 
     ``backend``: ``"gl"`` (the shared EGL context: instanced layered drawing, see the module doc), ``"cpu"``
     (the C rasteriser of :mod:`xdrr_ros.drr.cpu_raster`, same conventions, several threads; 3-6x less CPU per
-    DRR than llvmpipe here, no EGL needed) or ``"auto"`` (env ``XDRR_DRR_BACKEND`` if set, else ``"cpu"`` when a
-    C compiler is available, else ``"gl"``). On a machine with a hardware GPU pass ``backend="gl"``.
+    DRR than llvmpipe here, no EGL needed) or ``"auto"`` (:func:`choose_backend`: a hardware GPU's EGL first).
     ``near_mm``: geometry closer to the source than this (along the principal axis, mm) raises
     :class:`GeometryBehindSourceError`. ``max_layers`` (GL): most (pose, view, channel) images per draw; larger
     batches are split into chunks (each one readback). ``threads`` (cpu): worker threads (default: CPUs).
@@ -165,14 +187,8 @@ class MeshDRRRenderer:
     """
 
     def __init__(self, views, *, backend="auto", near_mm=1.0, max_layers=256, threads=None, ctx=None):
-        import os
-
         if backend == "auto":
-            backend = os.environ.get("XDRR_DRR_BACKEND", "").strip().lower() or None
-            if backend is None:
-                from . import cpu_raster
-
-                backend = "cpu" if cpu_raster.available() else "gl"
+            backend = choose_backend()
         if backend not in ("gl", "cpu"):
             raise ValueError(f"backend must be 'auto', 'gl' or 'cpu', got {backend!r}")
         self.backend = backend
@@ -183,10 +199,10 @@ class MeshDRRRenderer:
         self.ctx = None
         if backend == "cpu":
             from . import cpu_raster
-            from .gl_context import _raise_malloc_thresholds
+            from .gl_context import raise_malloc_thresholds
 
             cpu_raster.library()                      # build now: fail early with RasterUnavailable
-            _raise_malloc_thresholds()                # reuse freed output buffers instead of fresh mmaps
+            raise_malloc_thresholds()                 # reuse freed output buffers instead of fresh mmaps
             self.max_layers = int(max_layers)
         else:
             import moderngl

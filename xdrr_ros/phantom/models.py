@@ -32,7 +32,7 @@ from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
 from ..geometry.pose import apply_transform, invert_rigid
 from .ct import data_dir, load_ct
 
-CODE_VERSION = "phantom-mesh-3"
+CODE_VERSION = "phantom-mesh-4"
 DEFAULT_MESH_PARAMS = {"target_faces": 10000, "smooth_sigma_mm": 0.6, "taubin_iterations": 10}
 
 
