@@ -82,3 +82,24 @@ def test_same_seed_same_variant_ground_truth():
     for n in a.views:
         np.testing.assert_array_equal(a.views[n].p, b.views[n].p)
     assert not np.allclose(a.models["T8"].pose, c.models["T8"].pose)
+
+
+def test_silhouettes_match_warped_labels(variant):
+    """Ground-truth mesh silhouettes cover the projected footprint of the moved vertebra labels."""
+    from scipy import ndimage
+
+    from xdrr_ros.phantom.geometry import biplanar_views, CArmGeometry
+    from xdrr_ros.phantom.simulate_cli import silhouette_mask
+
+    ct = load_ct()
+    views = biplanar_views(geometry=CArmGeometry().scaled(256))
+    for name, view in views.items():
+        for lv in ("T4", "T9", "L1"):
+            m = variant.models[lv]
+            uv = np.round(view.project(ct.voxel_to_world(np.argwhere(variant.labels == ct.level_ids[lv]))))
+            uv = uv.astype(int)
+            fp = np.zeros((256, 256), bool)
+            fp[uv[:, 1], uv[:, 0]] = True
+            fp = ndimage.binary_closing(fp, iterations=2)
+            sil = silhouette_mask(view, m.mesh_world().outer, m.mesh.faces) > 0
+            assert (fp & sil).sum() / (fp | sil).sum() > 0.8, (name, lv)

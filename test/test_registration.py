@@ -145,3 +145,13 @@ def test_registrar_rigid_and_unknown_level(scene):
     res = reg.register("L1", views, target, gt @ pose_vector_to_matrix([2.0, -2.0, 1.0, 4.0, 3.0, -5.0]))
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
     assert reg.register("T3", views, target, gt).status == RegistrationStatus.SKIPPED
+
+
+def test_scale_mode_recovers_uniform_scale(scene):
+    m, views, r, gt, _ = scene
+    truth = gt @ pose_vector_to_matrix([0, 0, 0, 0, 0, 0, 1.05])
+    target = r.render("v", truth[None])[0]
+    init = gt @ pose_vector_to_matrix([2.0, 1.0, -2.0, 3.0, -4.0, 2.0])
+    res = register(r, "v", views, target, init, RegistrationConfig(mode="scale", seed=5))
+    assert res.scale == pytest.approx(1.05, abs=0.01)
+    assert res.parameter_names[6] == "s" and len(res.parameters) == 7

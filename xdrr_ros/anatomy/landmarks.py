@@ -16,11 +16,13 @@ default the LPS axes -y, +x, +z, or the spine tangent given by the caller):
    voxel's extent along c, is a point of the superior / inferior endplate surface. SEP / IEP are the
    centroids of those points.
 4. **Refine.** c <- mean of the two endplate planes' normals (least-squares planes through the surface
-   points; optionally averaged with a prior direction, see ``prior_weight``), a <- body centroid - canal centre made orthogonal to c; repeat 1-3 (3 iterations). SEP - IEP is
-   then parallel to c, so the frame's Z (Eq. 6) is the mean endplate normal through the body.
+   points; optionally averaged with a prior direction, see ``prior_weight``), a <- body centroid - canal
+   centre made orthogonal to c; repeat 1-3 (3 iterations). SEP - IEP is then parallel to c, so the frame's
+   Z (Eq. 6) is the mean endplate normal through the body.
 5. **Pedicles.** On each side of the canal (sign of l - l_canal, lateral offset below the canal half-width +
-   15 mm, height between the IEP and SEP levels, which leaves out the articular processes), the voxels are cut into 2 mm thick slabs normal to a, stepping 0.5 mm from the canal centre to the
-   body's posterior wall. The slab holding the fewest voxels is the narrowest cross-section of the posterior
+   15 mm, height between the IEP and SEP levels, which leaves out the articular processes), the voxels are
+   cut into 2 mm thick slabs normal to a, stepping 0.5 mm from the canal centre to the body's posterior
+   wall. The slab holding the fewest voxels is the narrowest cross-section of the posterior
    connection, i.e. the pedicle isthmus; its centroid is the pedicle centre.
 
 Landmark order (as everywhere): left pedicle, right pedicle, superior endplate, inferior endplate.

@@ -8,8 +8,10 @@
   so these are the source's-eye images.)
 
 Defaults (:class:`CArmGeometry`): source-isocentre 1000 mm, source-detector 1500 mm (magnification 1.5 at the
-isocentre), detector 1024 x 1024 at 0.5 mm pitch (512 mm, i.e. 341 mm at the isocentre: T1-L2 of this CT
-span ~300 mm), principal point at the detector centre, isocentre at the centre of the T1-L2 body centres.
+isocentre), detector 1024 x 1024 at 0.6 mm pitch (614 mm, i.e. 410 mm at the isocentre, 0.4 mm per pixel
+there: the T1-L2 labels of this CT span 330 mm craniocaudally and a deformed, jittered variant must still
+fit; a 43 cm panel would cut T1 or L2), principal point at the detector centre, isocentre at the centre of the
+T1-L2 body centres.
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ class CArmGeometry:
     source_to_detector_mm: float = 1500.0
     width: int = 1024
     height: int = 1024
-    pixel_mm: float = 0.5
+    pixel_mm: float = 0.6
 
     def scaled(self, width, height=None):
         """Same field of view at another detector resolution."""

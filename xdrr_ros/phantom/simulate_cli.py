@@ -11,6 +11,8 @@ Writes into ``--out DIR``:
   deformation parameters, the applied transforms and the views;
 * ``overlay.png``: both views side by side with each vertebra's projected ground-truth silhouette contour
   (one colour per level, label at the projected body centre);
+* ``overlay_bone.png``: the same contours on a bone-only projection (line integrals through the vertebra
+  labels of the (deformed) volume alone), where any misfit of the ground truth shows at once;
 * ``gt_patches.npz`` (unless ``--no-patches``): per level and view the 3-channel ground-truth DRR patch and
   its transform A.
 """
@@ -76,7 +78,8 @@ def silhouette_mask(view, vertices_world, faces):
 
 
 def overlay_picture(images, views, models):
-    """BGR uint8 picture: the views side by side, each vertebra's silhouette contour and label."""
+    """BGR uint8 picture: the views side by side, each vertebra's silhouette contour, body centre (dot),
+    pedicle centres (rings), endplate centres (crosses) and label."""
     import cv2
 
     panels = []
@@ -92,6 +95,12 @@ def overlay_picture(images, views, models):
             cv2.drawContours(rgb, contours, -1, col, 1, cv2.LINE_AA)
             u, v = view.project(m.pose[:3, 3])
             cv2.circle(rgb, (int(round(u)), int(round(v))), 3, col, -1)
+            for k, (lu, lv_) in enumerate(view.project(m.landmarks_world())):
+                c = (int(round(lu)), int(round(lv_)))
+                if k < 2:   # pedicle centres: rings
+                    cv2.circle(rgb, c, 4, col, 1, cv2.LINE_AA)
+                else:       # endplate centres: crosses
+                    cv2.drawMarker(rgb, c, col, cv2.MARKER_CROSS, 7, 1)
             cv2.putText(rgb, lv, (int(u) + 8, int(v) + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.5, col, 1, cv2.LINE_AA)
         cv2.putText(rgb, name, (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2, cv2.LINE_AA)
         panels.append(rgb)
@@ -138,6 +147,16 @@ def run(args):
                    mesh_source="xdrr_ros.phantom.models.ct_vertebra_models() (local frame; pose_mm applies)")
     cv2.imwrite(str(out / "overlay.png"), overlay_picture({n: xr[n].display for n in views}, views,
                                                           variant.models))
+    from .ct import load_ct
+    from .xray import line_integrals
+
+    ids = [load_ct().level_ids[lv] for lv in variant.models]
+    bone_mu = hu_to_mu(variant.hu) * np.isin(variant.labels, ids)
+    bone = {}
+    for n, v in views.items():
+        li = line_integrals(bone_mu, variant.affine, v)
+        bone[n] = li / max(float(np.percentile(li, 99.9)), 1e-6)
+    cv2.imwrite(str(out / "overlay_bone.png"), overlay_picture(bone, views, variant.models))
     t3 = time.perf_counter()
     if not args.no_patches:
         from .ground_truth import ground_truth_patches

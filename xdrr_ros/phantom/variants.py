@@ -132,20 +132,28 @@ def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coars
     cm = np.argwhere(moving)
     lo = np.maximum((cm.min(axis=0) - 1) * step, 0)
     hi = np.minimum((cm.max(axis=0) + 1) * step + 1, shape)
-    # full-res displacement inside [lo, hi) by trilinear upsampling of the coarse field
-    full = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(lo, hi)], indexing="ij"), axis=-1)
-    cpos = full / step  # continuous coarse index
-    g = 2.0 * cpos / (n_c - 1) - 1.0
-    gt = torch.from_numpy(np.ascontiguousarray(g[..., ::-1], np.float32))[None]
+    # full-res displacement inside [lo, hi) by trilinear upsampling of the coarse field (torch, float32)
+    f32 = torch.float32
+    axes = [torch.arange(a, b, dtype=f32) for a, b in zip(lo, hi)]
+    gi, gj, gk = torch.meshgrid(*axes, indexing="ij")
+    norm_c = [2.0 / (float(st) * (n - 1)) for st, n in zip(step, n_c)]
+    grid = torch.stack([gk * norm_c[2] - 1, gj * norm_c[1] - 1, gi * norm_c[0] - 1], dim=-1)[None]
     dt = torch.from_numpy(np.ascontiguousarray(np.moveaxis(disp, -1, 0), np.float32))[None]
-    dfull = torch.nn.functional.grid_sample(dt, gt, mode="bilinear", align_corners=True)[0]
-    src_full = full + np.moveaxis(dfull.numpy(), 0, -1)
+    dfull = torch.nn.functional.grid_sample(dt, grid, mode="bilinear", align_corners=True)[0]  # (3, ...)
+    norm_v = [2.0 / float(n - 1) for n in shape]
+    grid = torch.stack([(gk + dfull[2]) * norm_v[2] - 1, (gj + dfull[1]) * norm_v[1] - 1,
+                        (gi + dfull[0]) * norm_v[0] - 1], dim=-1)[None]
+    del gi, gj, gk, dfull
     sl = tuple(slice(a, b) for a, b in zip(lo, hi))
     hu_t, lab_t = _as_tensor(ct.hu), _as_tensor(ct.labels)
-    hu[sl] = _grid_sample(hu_t, src_full, "bilinear")
-    labels[sl] = _grid_sample(lab_t, src_full, "nearest").astype(np.uint8)
-    del src_full, full, g, gt
+    sample = torch.nn.functional.grid_sample
+    hu[sl] = sample(hu_t, grid, mode="bilinear", padding_mode="border", align_corners=True)[0, 0].numpy()
+    labels[sl] = sample(lab_t, grid, mode="nearest", padding_mode="border",
+                        align_corners=True)[0, 0].numpy().astype(np.uint8)
+    del grid
     boxes = ndimage.find_objects(ct.labels)
+    to_world = np.asarray(ct.affine, float)
+    to_voxel = np.linalg.inv(to_world)
     # exact rigid motion of each vertebra's own voxels
     for lv, t in transforms.items():
         lid = ct.level_ids[lv]
@@ -155,8 +163,10 @@ def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coars
         bidx = ct.world_to_voxel(apply_transform(t, box))
         blo = np.clip(np.floor(bidx.min(axis=0)).astype(int), 0, shape)
         bhi = np.clip(np.ceil(bidx.max(axis=0)).astype(int) + 1, 0, shape)
-        grid = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(blo, bhi)], indexing="ij"), axis=-1)
-        srcv = ct.world_to_voxel(apply_transform(invert_rigid(t), ct.voxel_to_world(grid)))
+        m = (to_voxel @ invert_rigid(t) @ to_world).astype(np.float32)  # output voxel -> source voxel
+        grid = np.stack(np.meshgrid(*[np.arange(a, b, dtype=np.float32) for a, b in zip(blo, bhi)],
+                                    indexing="ij"), axis=-1)
+        srcv = grid @ m[:3, :3].T + m[:3, 3]
         lab = _grid_sample(lab_t, srcv, "nearest").astype(np.uint8)
         own = lab == lid
         bsl = tuple(slice(a, b) for a, b in zip(blo, bhi))

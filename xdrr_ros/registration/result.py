@@ -116,7 +116,7 @@ def confidence_from_ncc(ncc_per_view):
     return float(np.clip(v.min(), 0.0, 1.0))
 
 
-def classify(confidence, converged, at_bound, low_confidence=0.8, failed_confidence=0.3):
+def classify(confidence, converged, at_bound, low_confidence=0.9, failed_confidence=0.3):
     """(status, message) from the confidence and the convergence flags (rules in the module docstring)."""
     if confidence < failed_confidence:
         return RegistrationStatus.FAILED, (f"final similarity too low (confidence {confidence:.2f} < "
