@@ -116,7 +116,7 @@ def add_arguments(parser):
     parser.add_argument("--nonrigid-trials", type=int, default=5)
     parser.add_argument("--n-modes", type=int, default=0, help="non-rigid: keep this many modes (0: 95 %% var)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--patch-size", type=int, default=64)
+    parser.add_argument("--patch-size", type=int, default=128)
     parser.add_argument("--field-mm", type=float, default=100.0)
     parser.add_argument("--metric", default="NCC")
     parser.add_argument("--restarts", type=int, default=None)

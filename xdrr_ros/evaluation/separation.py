@@ -79,7 +79,7 @@ def random_starts(n, seed, t_range=5.0, r_range=10.0):
 
 
 def run_separation(case, levels=DEFAULT_LEVELS, metrics=METRICS, trials=10, seed=0, config=None,
-                   patch_size=64, field_mm=100.0, progress=print, full_model=False):
+                   patch_size=128, field_mm=100.0, progress=print, full_model=False):
     """Run the experiment; returns the JSON-ready document (see module docstring).
 
     Targets are always rendered from the full ground-truth meshes; the registered model is the decimated
@@ -221,7 +221,7 @@ def add_arguments(parser):
     parser.add_argument("--json", required=True, help="output JSON path (PNGs are written next to it)")
     parser.add_argument("--levels", default=",".join(DEFAULT_LEVELS))
     parser.add_argument("--metrics", default=",".join(METRICS))
-    parser.add_argument("--patch-size", type=int, default=64, help="patch side in pixels (default 64)")
+    parser.add_argument("--patch-size", type=int, default=128, help="patch side in pixels (default 128)")
     parser.add_argument("--field-mm", type=float, default=100.0, help="patch field of view in mm")
     parser.add_argument("--popsize", type=int, default=None)
     parser.add_argument("--max-evaluations", type=int, default=None)
