@@ -155,3 +155,12 @@ def test_scale_mode_recovers_uniform_scale(scene):
     res = register(r, "v", views, target, init, RegistrationConfig(mode="scale", seed=5))
     assert res.scale == pytest.approx(1.05, abs=0.01)
     assert res.parameter_names[6] == "s" and len(res.parameters) == 7
+
+
+def test_geometry_behind_the_source_fails_cleanly(scene):
+    m, views, r, gt, target = scene
+    behind = gt.copy()
+    behind[:3, 3] = views[0].source_position  # the vertebra sits on the PA source
+    res = register(r, "v", views, target, behind)
+    assert res.status == RegistrationStatus.FAILED
+    assert r.views == views

@@ -97,7 +97,7 @@ def run(args):
         print(f"{lv:>4}  {row['status']:<15} conf {row['confidence']:.3f}  landmark RMS "
               f"{row['initial_rms_mm']:5.2f} -> {row['fitted_rms_mm']:5.2f} mm  {row['seconds']:5.2f} s  "
               f"{row['evaluations']} evals")
-        r = registrar._renderer  # the registrar's renderer already holds this view set and mesh
+        r = registrar.renderer  # already holds this view set and the mesh
         montage[0].append(targets)
         montage[1].append(r.render(lv, initial_pose[None])[0])
         montage[2].append(r.render(lv, res.pose[None])[0])

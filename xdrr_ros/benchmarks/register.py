@@ -96,8 +96,8 @@ def bench_nonrigid(model, full_views, cfg, trials, seed, patch_size, field_mm, n
 
 def _summary(runs, patch_size, cfg, renderer):
     st = [x["status"] for x in runs]
-    names = renderer.object_names
-    model = "v@coarse" if "v@coarse" in names else "v"
+    uses_coarse = any(kind == "coarse" for kind, _ in cfg.stages)
+    model = "v@coarse" if uses_coarse and "v@coarse" in renderer.object_names else "v"
     return {"median_seconds": float(np.median([x["seconds"] for x in runs])),
             "median_rms_mm": float(np.median([x["rms_mm"] for x in runs])),
             "max_rms_mm": float(np.max([x["rms_mm"] for x in runs])),

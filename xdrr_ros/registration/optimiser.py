@@ -288,6 +288,13 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
 
         images = cost_fine.render(x[None])
         sim = cost_fine.scores_of_images(images)[0]
+    except Exception as exc:  # geometry behind the source etc.: a failed fit, not a crash of the caller
+        from ..drr.renderer import GeometryBehindSourceError
+
+        if not isinstance(exc, GeometryBehindSourceError):
+            raise
+        return RegistrationResult.failed(initial_pose, f"renderer refused a candidate: {exc}",
+                                         wall_time_s=time.perf_counter() - t_start)
     finally:
         renderer.set_views(views)
     ncc_v = np.array([ncc(images[0, i], targets[i]) for i in range(len(views))])

@@ -33,6 +33,12 @@ class VertebraRegistrar:
         return self._renderer
 
     @property
+    def renderer(self):
+        """The renderer holding the models (None before the first :meth:`add_model`); after a
+        :meth:`register` call its views are that call's patch views."""
+        return self._renderer
+
+    @property
     def levels(self):
         """Labels of the models added."""
         return tuple(self._models)
