@@ -84,3 +84,17 @@ def test_patch_transform_maps_full_pixels_to_patch_pixels():
 def test_degenerate_calibrations_rejected(p, w, h):
     with pytest.raises(DegenerateProjectionError):
         ProjectionModel(p, w, h)
+
+
+def test_patch_views_centre_the_point_and_span_the_field():
+    from xdrr_ros.geometry.patch import patch_views, pixels_per_mm
+
+    view = ProjectionModel.from_krt(K, R, T, 1024, 1024)
+    centre = np.array([15.0, -10.0, 0.0])
+    # Magnification at depth 1000 mm: 1500 px / 1000 mm.
+    assert pixels_per_mm(view, centre) == pytest.approx(1.5)
+    (patch,) = patch_views([view], centre, size_px=64, field_mm=80.0)
+    np.testing.assert_allclose(patch.project(centre), [31.5, 31.5], atol=1e-9)
+    # 40 mm either side of the centre at its depth reaches the patch borders (-0.5 and 63.5).
+    np.testing.assert_allclose(patch.project([centre + [40.0, 0, 0], centre - [40.0, 0, 0]])[:, 0],
+                               [31.5 + 32.0, 31.5 - 32.0], atol=1e-9)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from xdrr_ros.cli import main
-from xdrr_ros.evaluation.patches import patch_views
+from xdrr_ros.geometry.patch import patch_views
 from xdrr_ros.evaluation.separation import (CONDITIONS, plot_convergence, plot_table, random_starts,
                                             run_separation, synthetic_case)
 

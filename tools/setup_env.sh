@@ -16,6 +16,14 @@ stamp_set() { mkdir -p "$STAMPS"; echo "$2" > "$STAMPS/$1"; }
 SYSTEM_PACKAGES="libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libgles2 cmake ninja-build g++ make"
 missing=""
 for p in $SYSTEM_PACKAGES; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
+# Debian's own Python splits venv/ensurepip and the C headers (needed to build the messages) into packages.
+if command -v "$PYTHON" >/dev/null; then
+  "$PYTHON" -c 'import ensurepip' >/dev/null 2>&1 || missing="$missing ${PYTHON##*/}-venv"
+  "$PYTHON" -c 'import os, sysconfig, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' \
+    || missing="$missing ${PYTHON##*/}-dev"
+else
+  missing="$missing ${PYTHON##*/} ${PYTHON##*/}-venv ${PYTHON##*/}-dev"
+fi
 if [ -n "$missing" ]; then
   log "installing system packages:$missing"
   SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"

@@ -43,7 +43,7 @@ def _rms(a, b):
 def bench_rigid(model, full_views, cfg, trials, seed, patch_size, field_mm):
     """Rigid runs -> (summary dict, per-run list)."""
     from ..drr.renderer import MeshDRRRenderer
-    from ..evaluation.patches import patch_views
+    from ..geometry.patch import patch_views
 
     views = patch_views(full_views, model.pose[:3, 3], patch_size, field_mm)
     r = MeshDRRRenderer(views)
@@ -65,7 +65,7 @@ def bench_nonrigid(model, full_views, cfg, trials, seed, patch_size, field_mm, n
     """Non-rigid runs (t, r, s, u) -> (summary dict, per-run list)."""
     from ..anatomy.shape_model import build_shape_model
     from ..drr.renderer import MeshDRRRenderer
-    from ..evaluation.patches import patch_views
+    from ..geometry.patch import patch_views
 
     sm = build_shape_model(model.label, model.mesh, model.landmarks_local, seed=seed)
     if n_modes:

@@ -24,7 +24,7 @@ import numpy as np
 from ..anatomy.labels import neighbours, sort_cranial_to_caudal
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
 from ..registration import COARSE_SUFFIX, RegistrationConfig, add_registration_object, register
-from .patches import patch_views
+from ..geometry.patch import patch_views
 
 METRICS = ("SSD", "NCC", "NGI", "NCC_GRAD", "NMI")
 CONDITIONS = ("isolated", "superimposed")
@@ -225,7 +225,9 @@ def add_arguments(parser):
     parser.add_argument("--field-mm", type=float, default=100.0, help="patch field of view in mm")
     parser.add_argument("--popsize", type=int, default=None)
     parser.add_argument("--max-evaluations", type=int, default=None)
-    parser.add_argument("--restarts", type=int, default=0, help="CMA-ES restarts on low confidence (default 0)")
+    parser.add_argument("--restarts", type=int, default=RegistrationConfig.restarts,
+                        help="independent CMA-ES restarts while confidence is low (default: the registration's "
+                             f"default, {RegistrationConfig.restarts}; 0 = one run per start as in the paper)")
     parser.add_argument("--full-model", action="store_true",
                         help="register the full ground-truth mesh instead of its decimated twin (slow)")
     parser.add_argument("--synthetic", action="store_true",
@@ -243,8 +245,8 @@ def run(args):
     missing = [lv for lv in levels if lv not in case.vertebrae]
     if missing:
         print(f"levels not in the case (skipped): {missing}")
-    # one CMA-ES run per start, as the paper (the restart rule keys on NCC to the target, which is low by
-    # construction in the superimposed condition)
+    # The restart rule keys on NCC to the target, which is low by construction in the superimposed
+    # condition: there every start gets its restarts.
     cfg = RegistrationConfig(restarts=args.restarts)
     over = {k: v for k, v in (("popsize", args.popsize), ("max_evaluations", args.max_evaluations)) if v}
     cfg = RegistrationConfig(**{**asdict(cfg), **over})

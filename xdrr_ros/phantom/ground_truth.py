@@ -6,8 +6,7 @@ meshes with paper Eq. 2 (:class:`xdrr_ros.drr.renderer.MeshDRRRenderer`).
 Patch transform A (3x3, full-image pixels -> patch pixels), axis-aligned: centred on the projected VBC,
 side ``side_mm = dilation * max(body width, body depth, 2 * body height)`` of the vertebra (body = the outer
 mesh anterior of the pedicles; the default dilation 2.0 takes in the adjacent bodies), converted to pixels at
-the VBC's magnification, resampled to ``size`` x ``size``: ``p = S (u - u0) + size / 2 - 0.5`` with
-``S = size / side_px`` (pixel centres at integers in both images). The patch view is
+the VBC's magnification, resampled to ``size`` x ``size`` (:mod:`xdrr_ros.geometry.patch`). The patch view is
 ``view.with_patch_transform(A, size, size)``.
 """
 from __future__ import annotations
@@ -17,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..anatomy.labels import neighbours
+from ..geometry.patch import patch_transform as geometry_patch_transform
+from ..geometry.patch import pixels_per_mm
 from ..geometry.vertebra_frame import LEFT_PEDICLE, RIGHT_PEDICLE
 
 
@@ -44,18 +45,17 @@ def vertebra_dimensions(model):
     return float(width), float(depth), float(height)
 
 
+def patch_field_mm(model, dilation=2.0):
+    """Side (mm, at the VBC's depth) of the patch of ``model``: the body dimension dilated by ``dilation``."""
+    width, depth, height = vertebra_dimensions(model)
+    return dilation * max(width, depth, 2.0 * height)
+
+
 def patch_transform(view, model, size=256, dilation=2.0):
     """(A (3x3), side_px) of the patch of ``model`` (VertebraModel, world pose) in ``view``."""
-    width, depth, height = vertebra_dimensions(model)
-    side_mm = dilation * max(width, depth, 2.0 * height)
+    field_mm = patch_field_mm(model, dilation)
     vbc = model.pose[:3, 3]
-    u0, v0 = view.project(vbc)
-    _, r, _ = view.krt()
-    ends = view.project(np.stack([vbc - 0.5 * side_mm * r[0], vbc + 0.5 * side_mm * r[0]]))
-    side_px = float(np.linalg.norm(ends[1] - ends[0]))
-    s = size / side_px
-    a = np.array([[s, 0.0, size / 2 - 0.5 - s * u0], [0.0, s, size / 2 - 0.5 - s * v0], [0.0, 0.0, 1.0]])
-    return a, side_px
+    return geometry_patch_transform(view, vbc, size, field_mm), field_mm * pixels_per_mm(view, vbc)
 
 
 def ground_truth_patches(models, views, levels=None, size=256, dilation=2.0, renderer=None):

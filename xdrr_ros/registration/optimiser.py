@@ -61,7 +61,7 @@ class RegistrationConfig:
     coarse_faces: int = 1500            # faces per layer of the coarse mesh (add_registration_object)
     pose_first: bool = True             # non-rigid: fit (t, r, s) on the mean shape before all parameters
     refine_pose_sigma: float = 0.25     # pose step sizes of the full non-rigid run after pose_first, relative
-    restarts: int = 1                   # extra runs only while confidence < low_confidence
+    restarts: int = 2                   # extra runs only while confidence < low_confidence
     restart_sigma: float = 1.0          # initial step sizes of a restart, relative
     restart_from: str = "initial"       # 'initial' (independent restart, new seed) | 'best'
     seed: int = 0

@@ -1,19 +1,22 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""Per-vertebra patch views: a square patch of a full calibrated view centred on a world point."""
+"""Square patches of a calibrated view centred on a world point (the per-vertebra crops of the translator,
+the ground-truth DRR patches and the registration targets all use this geometry).
+
+A patch is described by the 3x3 transform A from full-image pixels to patch pixels; the patch's own view is
+``view.with_patch_transform(A, size, size)``. The centre point projects onto the patch centre
+((size - 1) / 2 in the pixel-centre convention) and the patch spans ``field_mm`` at the centre's depth.
+"""
 from __future__ import annotations
 
 import numpy as np
 
 
 def pixels_per_mm(view, point):
-    """Magnified pixel density (pixels per mm) at a world point, for displacements normal to the ray."""
+    """Magnification at a world point: pixels per mm for a displacement along the detector's u axis."""
     point = np.asarray(point, dtype=float)
-    axis = view.principal_axis()
-    e = np.cross(axis, [0.0, 0.0, 1.0])
-    if np.linalg.norm(e) < 1e-6:
-        e = np.cross(axis, [1.0, 0.0, 0.0])
-    e /= np.linalg.norm(e)
-    return float(np.linalg.norm(view.project(point + e) - view.project(point)))
+    _, rot, _ = view.krt()
+    ends = view.project(np.stack([point - 0.5 * rot[0], point + 0.5 * rot[0]]))
+    return float(np.linalg.norm(ends[1] - ends[0]))
 
 
 def patch_transform(view, centre_world, size_px, field_mm):
