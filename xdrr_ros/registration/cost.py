@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.pose import pose_vector_to_matrix
+from ..similarity import make_metric
 
 MODES = ("rigid", "scale", "nonrigid")
 
@@ -79,12 +80,6 @@ class Parametrisation:
         return np.atleast_2d(dv)[:, 7:7 + self.k]
 
 
-def _make_metric(name, target, weights):
-    from .. import similarity
-
-    return similarity.make_metric(name, target, weights=weights)
-
-
 class RegistrationCost:
     """Paper Eq. 4 for one vertebra on one renderer set-up.
 
@@ -104,7 +99,7 @@ class RegistrationCost:
         self.param = parametrisation
         self.metric_name = metric
         w = None if weights is None else np.asarray(weights, dtype=np.float32)
-        self.metric = _make_metric(metric, self.targets, w)  # (V, H, W): target statistics once
+        self.metric = make_metric(metric, self.targets, weights=w)  # (V, H, W): target statistics once
         self.n_evaluations = 0
 
     def render(self, dv):

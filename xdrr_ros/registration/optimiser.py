@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..drr.renderer import GeometryBehindSourceError
 from ..geometry.pose import apply_transform
 from .cost import Parametrisation, RegistrationCost
 from .result import RegistrationResult, RegistrationStatus, classify, confidence_from_ncc, ncc
@@ -288,11 +289,7 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
 
         images = cost_fine.render(x[None])
         sim = cost_fine.scores_of_images(images)[0]
-    except Exception as exc:  # geometry behind the source etc.: a failed fit, not a crash of the caller
-        from ..drr.renderer import GeometryBehindSourceError
-
-        if not isinstance(exc, GeometryBehindSourceError):
-            raise
+    except GeometryBehindSourceError as exc:  # a failed fit, not a crash of the caller
         return RegistrationResult.failed(initial_pose, f"renderer refused a candidate: {exc}",
                                          wall_time_s=time.perf_counter() - t_start)
     finally:
