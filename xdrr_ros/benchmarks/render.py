@@ -24,7 +24,7 @@ def add_arguments(parser):
     parser.add_argument("--sizes", default="128,256", help="square resolutions (default 128,256)")
     parser.add_argument("--triangles", default="10000,35000", help="triangles per layer (default 10000,35000)")
     parser.add_argument("--batches", default="1,10,20,40", help="poses per render call (default 1,10,20,40)")
-    parser.add_argument("--seconds", type=float, default=0.4, help="time budget per row (default 0.4 s)")
+    parser.add_argument("--seconds", type=float, default=1.0, help="time budget per row (default 1.0 s)")
     parser.add_argument("--lp-threads", type=int, default=None,
                         help="set LP_NUM_THREADS (llvmpipe rasteriser threads) before the GL context starts")
     parser.add_argument("--backends", default="cpu,gl", help="renderer backends to time (default cpu,gl)")
