@@ -86,6 +86,19 @@ def test_rigid_coarse_to_fine_with_downsampling(scene):
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
 
 
+def test_downsampled_last_stage_scores_confidence_at_its_resolution(scene):
+    # The last stage runs on 2x2 block-averaged images: the confidence and the restarts must compare them
+    # with the equally downsampled targets (a full-size comparison would not even have matching shapes).
+    m, views, r, gt, target = scene
+    init = gt @ pose_vector_to_matrix([2.0, -2.0, 1.5, 4.0, -3.0, 5.0])
+    cfg = RegistrationConfig(seed=4, stages=(("coarse", 2),), restarts=1)
+    res = register(r, "v", views, target, init, cfg, landmarks_local=m.landmarks_local)
+    assert [s["downsample"] for s in res.stages] == [2]
+    assert res.ncc_per_view.shape == (2,) and res.confidence > 0.9
+    # 24 px over 110 mm: ~4.6 mm per pixel, so sub-pixel but not sub-millimetre
+    assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 3.0
+
+
 def test_nonrigid_recovers_known_shape():
     m = synthetic_vertebra()
     sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)

@@ -17,9 +17,9 @@ from .optimiser import (COARSE_SUFFIX, RegistrationConfig, add_registration_obje
                         with_overrides)
 from .registrar import VertebraRegistrar
 from .result import (STATUS_FAILED, STATUS_LOW_CONFIDENCE, STATUS_OK, STATUS_SKIPPED, RegistrationResult,
-                     RegistrationStatus, confidence_from_ncc, ncc)
+                     RegistrationStatus, confidence_from_ncc)
 
 __all__ = ["register", "RegistrationConfig", "RegistrationResult", "RegistrationStatus", "RegistrationCost",
            "Parametrisation", "add_registration_object", "COARSE_SUFFIX", "downsampled_views", "with_overrides",
-           "confidence_from_ncc", "ncc", "VertebraRegistrar",
+           "confidence_from_ncc", "VertebraRegistrar",
            "STATUS_OK", "STATUS_LOW_CONFIDENCE", "STATUS_FAILED", "STATUS_SKIPPED"]

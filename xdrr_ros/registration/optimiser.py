@@ -28,8 +28,9 @@ import numpy as np
 
 from ..drr.renderer import GeometryBehindSourceError
 from ..geometry.pose import apply_transform
+from ..similarity import make_metric
 from .cost import Parametrisation, RegistrationCost
-from .result import RegistrationResult, RegistrationStatus, classify, confidence_from_ncc, ncc
+from .result import RegistrationResult, RegistrationStatus, classify, confidence_from_ncc
 
 
 @dataclass(frozen=True)
@@ -270,10 +271,11 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
             history_best += list(np.minimum.accumulate(run.history))
             converged, stop_reason = run.converged, run.stop_reason
             cost_fine = cost
+        # confidence = NCC of the fit against the last stage's targets (at that stage's resolution)
+        confidence_metric = make_metric("NCC", cost_fine.targets)
         # restarts at the finest level while the fit looks doubtful
         for ri in range(cfg.restarts):
-            img = cost_fine.render(x[None])
-            conf = confidence_from_ncc([ncc(img[0, i], targets[i]) for i in range(len(views))])
+            conf = confidence_from_ncc(confidence_metric.score_views(cost_fine.render(x[None]))[0])
             if conf >= cfg.low_confidence or evals + cfg.popsize > cfg.max_evaluations:
                 break
             x_start = x_id if cfg.restart_from == "initial" else x
@@ -289,12 +291,12 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
 
         images = cost_fine.render(x[None])
         sim = cost_fine.scores_of_images(images)[0]
+        ncc_v = confidence_metric.score_views(images)[0]
     except GeometryBehindSourceError as exc:  # a failed fit, not a crash of the caller
         return RegistrationResult.failed(initial_pose, f"renderer refused a candidate: {exc}",
                                          wall_time_s=time.perf_counter() - t_start)
     finally:
         renderer.set_views(views)
-    ncc_v = np.array([ncc(images[0, i], targets[i]) for i in range(len(views))])
     conf = confidence_from_ncc(ncc_v)
     near = np.abs(x - x_id) >= (1.0 - cfg.bound_fraction) * bound
     at_bound = [n for n, b in zip(param.names, near) if b]

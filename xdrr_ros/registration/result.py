@@ -98,16 +98,6 @@ class RegistrationResult:
         }
 
 
-def ncc(a, b):
-    """Zero-normalised cross correlation of two images (any shape); 0 when either is constant."""
-    a = np.asarray(a, dtype=float).ravel()
-    b = np.asarray(b, dtype=float).ravel()
-    a = a - a.mean()
-    b = b - b.mean()
-    den = np.sqrt((a * a).sum() * (b * b).sum())
-    return float((a * b).sum() / den) if den > 0 else 0.0
-
-
 def confidence_from_ncc(ncc_per_view):
     """Confidence in [0, 1] = clip(min NCC over views, 0, 1) (uncalibrated, see module docstring)."""
     v = np.asarray(ncc_per_view, dtype=float)
