@@ -219,3 +219,24 @@ def test_pixel_centres_exactly_on_shared_edges_count_once(backend):
     on_diag = inside & (np.abs(uu - 32) == np.abs(vv - 32))
     assert on_diag.sum() == 49
     np.testing.assert_allclose(img[inside], want[inside], rtol=0, atol=2e-3)
+
+
+def test_choose_backend_prefers_hardware_gl_then_cpu(monkeypatch):
+    from xdrr_ros.drr import gl_context, renderer
+
+    monkeypatch.setenv("XDRR_DRR_BACKEND", "GL")
+    assert renderer.choose_backend() == "gl"
+    monkeypatch.delenv("XDRR_DRR_BACKEND")
+    monkeypatch.setattr(cpu_raster, "available", lambda: True)
+    monkeypatch.setattr(gl_context, "renderer_name", lambda: "NVIDIA H100/PCIe/SSE2")
+    assert renderer.choose_backend() == "gl"
+    monkeypatch.setattr(gl_context, "renderer_name", lambda: "llvmpipe (LLVM 15.0.6, 256 bits)")
+    assert renderer.choose_backend() == "cpu"
+    monkeypatch.setattr(cpu_raster, "available", lambda: False)
+    assert renderer.choose_backend() == "gl"
+
+    def no_egl():
+        raise RuntimeError("no EGL display")
+
+    monkeypatch.setattr(gl_context, "renderer_name", no_egl)
+    assert renderer.choose_backend() == "cpu"

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from .anatomy.labels import sort_cranial_to_caudal
 from .evaluation.separation import landmark_rms, random_starts
 
 
@@ -61,7 +62,11 @@ def run(args):
     t0 = time.perf_counter()
     case = make_variant(seed=args.seed, cobb_deg=args.cobb)
     views = {n: case.views[n] for n in VIEW_NAMES}
-    levels = [lv for lv in (args.levels.split(",") if args.levels else case.models) if lv in case.models]
+    requested = [lv.strip() for lv in args.levels.split(",") if lv.strip()] if args.levels else list(case.models)
+    unknown = [lv for lv in requested if lv not in case.models]
+    if unknown:
+        print(f"levels not in the case (skipped): {unknown}; complete levels: {list(case.models)}")
+    levels = sort_cranial_to_caudal([lv for lv in requested if lv in case.models])
     timings["case_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
