@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
-from ..geometry.projection import ProjectionModel
+from ..drr.synthetic import biplanar_views as synthetic_biplanar_views
 
 
 def _two_layer(parts, thickness):
@@ -61,24 +61,10 @@ def synthetic_vertebra(label="L1", size=1.0, thickness=1.0, sections=24):
 
 
 def biplanar_views(isocentre=(0.0, 0.0, 0.0), source_distance=1000.0, pixel_mm=0.6, size=128, patch_mm=None):
-    """Two perpendicular pinhole views (size x size pixels) centred on ``isocentre`` (LPS world, mm).
-
-    PA: source anterior (-y), looking along +y, image u towards the patient's left (+x).
-    LAT: source on the patient's right (-x), looking along +x, image u towards anterior (-y). v down (-z).
-    ``pixel_mm`` is the pixel pitch at the isocentre; ``patch_mm`` (field of view) overrides it."""
-    c = np.asarray(isocentre, dtype=float)
-    if patch_mm is not None:
-        pixel_mm = float(patch_mm) / size
-    f = source_distance / pixel_mm  # focal length in pixels at the isocentre magnification
-    k = np.array([[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1]])
-    views = []
-    # rows of R: camera x (image u), camera y (image v, down), camera z (optical axis)
-    for r in (np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),      # PA: look +y, u = +x (left), v = -z
-              np.array([[0.0, -1, 0], [0, 0, -1], [1, 0, 0]])):    # LAT: look +x, u = -y (anterior)
-        src = c - source_distance * r[2]
-        t = -r @ src
-        views.append(ProjectionModel.from_krt(k, r, t, size, size))
-    return views
+    """Two perpendicular pinhole views (:func:`xdrr_ros.drr.synthetic.biplanar_views`) centred on ``isocentre``
+    with pixel pitch ``pixel_mm`` at the isocentre; ``patch_mm`` (field of view) overrides the pitch."""
+    field_mm = float(patch_mm) if patch_mm is not None else pixel_mm * size
+    return synthetic_biplanar_views(size, field_mm, source_distance, isocentre)
 
 
 def world_pose(rotation_deg=(0.0, 0.0, 0.0), translation=(0.0, 0.0, 0.0)):
