@@ -20,6 +20,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
+from ..evaluation.separation import landmark_rms
 from ..registration import RegistrationConfig, add_registration_object, register
 
 
@@ -34,10 +35,6 @@ def _case(level, synthetic):
 
     case = load_phantom_case([level])
     return case.vertebrae[level], case.views, case.source
-
-
-def _rms(a, b):
-    return float(np.sqrt(((np.asarray(a) - np.asarray(b)) ** 2).sum(-1).mean()))
 
 
 def bench_rigid(model, full_views, cfg, trials, seed, patch_size, field_mm):
@@ -56,7 +53,7 @@ def bench_rigid(model, full_views, cfg, trials, seed, patch_size, field_mm):
         dv = np.r_[rng.uniform(-5, 5, 3), rng.uniform(-10, 10, 3)]
         res = register(r, "v", views, target, model.pose @ pose_vector_to_matrix(dv), replace(cfg, seed=seed + k),
                        landmarks_local=model.landmarks_local)
-        runs.append({"seconds": res.wall_time_s, "rms_mm": _rms(res.landmarks_world, truth),
+        runs.append({"seconds": res.wall_time_s, "rms_mm": landmark_rms(res.landmarks_world, truth),
                      "evaluations": res.evaluations, "status": res.status.name, "confidence": res.confidence})
     return _summary(runs, patch_size, cfg, r), runs
 
@@ -84,7 +81,7 @@ def bench_nonrigid(model, full_views, cfg, trials, seed, patch_size, field_mm, n
         fitted = apply_transform(res.pose, sm.outer(res.shape_coefficients))
         truth = apply_transform(model.pose, sm.outer(u))
         runs.append({"seconds": res.wall_time_s,
-                     "rms_mm": _rms(res.landmarks_world, apply_transform(model.pose, sm.landmarks(u))),
+                     "rms_mm": landmark_rms(res.landmarks_world, apply_transform(model.pose, sm.landmarks(u))),
                      "mean_vertex_mm": float(np.linalg.norm(fitted - truth, axis=1).mean()),
                      "evaluations": res.evaluations, "status": res.status.name, "confidence": res.confidence})
     out = _summary(runs, patch_size, cfg, r)
