@@ -13,7 +13,7 @@ def test_demo_registers_and_reports(tmp_path, capsys):
         assert row["initial_rms_mm"] > 1.0          # really displaced (±5 mm, ±10° per axis)
         assert row["fitted_rms_mm"] < 0.5 and row["status"] == "OK"
     assert "oracle" in summary["targets"]
-    for name in ("xray_PA.png", "xray_LAT.png", "overlay_fitted.png", "fitted_vertebrae.json",
+    for name in ("xray_pa.png", "xray_lat.png", "overlay_fitted.png", "fitted_vertebrae.json",
                  "patches_target_initial_fitted.png"):
         assert (tmp_path / name).stat().st_size > 0
     out = capsys.readouterr().out

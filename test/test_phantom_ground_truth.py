@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from xdrr_ros.phantom.geometry import CArmGeometry, biplanar_views
-from xdrr_ros.phantom.ground_truth import ground_truth_patches, patch_transform
+from xdrr_ros.geometry.patch import vertebra_patch_transform
+from xdrr_ros.phantom.ground_truth import ground_truth_patches
 from xdrr_ros.phantom.models import ct_vertebra_models
 
 
@@ -20,7 +21,7 @@ def case():
 def test_patch_transform_centres_vbc(case):
     models, views = case
     for name, view in views.items():
-        a, side_px = patch_transform(view, models["T8"], size=128)
+        a, side_px = vertebra_patch_transform(view, models["T8"], size=128)
         pv = view.with_patch_transform(a, 128, 128)
         np.testing.assert_allclose(pv.project(models["T8"].pose[:3, 3]), [63.5, 63.5], atol=1e-9)
         # the neighbours' body centres fall inside the patch
@@ -55,7 +56,7 @@ def test_simulate_cli(tmp_path):
 
     out = tmp_path / "sim"
     assert main(["simulate", "--undeformed", "--size", "192", "--patch-size", "64", "--out", str(out)]) == 0
-    for name in ("PA", "LAT"):
+    for name in ("pa", "lat"):
         img = np.load(out / f"{name}.npy")
         png = cv2.imread(str(out / f"{name}.png"), cv2.IMREAD_UNCHANGED)
         assert img.shape == (192, 192) and img.dtype == np.float32 and png.dtype == np.uint16

@@ -34,7 +34,7 @@ def test_hu_to_mu():
 
 def test_view_conventions(setup):
     _, _, views, _ = setup
-    pa, lat = views["PA"], views["LAT"]
+    pa, lat = views["pa"], views["lat"]
     c = np.array([0.0, 50.0, -170.0])
     # PA: source posterior (+y), u -> patient right (-x), v -> inferior (-z)
     assert pa.source_position[1] > 900
@@ -57,7 +57,7 @@ def test_line_integral_known_answer():
     mu[10:50, 10:50, 10:50] = MU_WATER_PER_MM
     affine = np.diag([2.5, 2.5, 2.5, 1.0])
     affine[:3, 3] = -29.5 * 2.5
-    view = biplanar_views(isocentre=np.zeros(3), geometry=CArmGeometry().scaled(64))["PA"]
+    view = biplanar_views(isocentre=np.zeros(3), geometry=CArmGeometry().scaled(64))["pa"]
     li = line_integrals(mu, affine, view)
     u, v = view.project(np.zeros(3))
     np.testing.assert_allclose(li[int(round(v)), int(round(u))], 100.0 * MU_WATER_PER_MM, rtol=0.02)
@@ -81,13 +81,13 @@ def test_body_centre_inside_label_footprint(setup):
 
 def test_bone_brighter_than_soft_tissue(setup, images):
     _, models, views, _ = setup
-    pa = images["PA"]
+    pa = images["pa"]
     for lv in ("T6", "T8", "T10", "L1"):
         c = models[lv].pose[:3, 3]
-        u, v = np.round(views["PA"].project(c)).astype(int)
+        u, v = np.round(views["pa"].project(c)).astype(int)
         spine = pa.display[v - 1:v + 2, u - 1:u + 2].mean()
         for dx in (-60.0, 60.0):
-            u2, v2 = np.round(views["PA"].project(c + [dx, 0, 0])).astype(int)
+            u2, v2 = np.round(views["pa"].project(c + [dx, 0, 0])).astype(int)
             assert spine > pa.display[v2 - 1:v2 + 2, u2 - 1:u2 + 2].mean() + 0.02, (lv, dx)
             assert pa.line_integral[v, u] > pa.line_integral[v2, u2], (lv, dx)
     for im in images.values():

@@ -49,7 +49,7 @@ def run(args):
     from .anatomy.vertebra import VertebraModel
     from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
     from .geometry.pose import pose_vector_to_matrix
-    from .phantom.geometry import VIEW_NAMES
+    from .geometry.projection import VIEW_NAMES
     from .phantom.ground_truth import ground_truth_patches
     from .phantom.simulate_cli import overlay_picture
     from .phantom.variants import make_variant

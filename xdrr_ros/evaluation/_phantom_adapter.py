@@ -6,7 +6,8 @@ from __future__ import annotations
 
 def load_phantom_case(levels=None):
     """Case(vertebrae={label: VertebraModel (ground-truth pose)}, views=[PA, LAT], source=...)."""
-    from ..phantom.geometry import VIEW_NAMES, biplanar_views
+    from ..geometry.projection import VIEW_NAMES
+    from ..phantom.geometry import biplanar_views
     from ..phantom.models import ct_vertebra_models
     from .separation import Case
 

@@ -16,6 +16,10 @@ import numpy as np
 from .units import projection_m_to_mm, projection_mm_to_m
 
 
+#: The two views of a biplanar system, spelled as in the messages (``DrrPatch.view_name``, topic names).
+VIEW_NAMES = ("pa", "lat")
+
+
 class DegenerateProjectionError(ValueError):
     """A projection matrix that cannot describe an X-ray view (rank < 3, non-finite, source at infinity)."""
 

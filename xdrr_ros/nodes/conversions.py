@@ -37,11 +37,10 @@ from ..anatomy.labels import UnknownVertebraError, level_index, sort_cranial_to_
 from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
 from ..anatomy.vertebra_io import load_vertebrae, vertebra_record
 from ..geometry.pose import apply_transform, matrix_to_ros_pose, ros_pose_to_matrix, split_scale
-from ..geometry.projection import ProjectionModel
+from ..geometry.projection import VIEW_NAMES, ProjectionModel  # noqa: F401 - re-exported
 from ..geometry.units import m_to_mm, mm_to_m
 
 DEFAULT_FRAME_ID = "xray_world"
-VIEW_NAMES = ("pa", "lat")
 
 
 class MessageConversionError(ValueError):

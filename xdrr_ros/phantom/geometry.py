@@ -1,9 +1,9 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """C-arm-like biplanar view definitions (PA + LAT) as :class:`ProjectionModel` (world LPS mm -> pixels).
 
-* **PA** (frontal): source POSTERIOR of the patient, beam towards anterior (world -y), detector in front.
+* **pa** (frontal, posterior-anterior): source POSTERIOR of the patient, beam towards anterior (world -y), detector in front.
   Image as seen from the source: u (right) -> patient RIGHT (world -x), v (down) -> inferior (world -z).
-* **LAT** (lateral): source on the patient's RIGHT, beam towards patient left (world +x), detector on the
+* **lat** (lateral): source on the patient's RIGHT, beam towards patient left (world +x), detector on the
   left. u (right) -> anterior (world -y), v (down) -> inferior. (A proper pinhole cannot mirror the image,
   so these are the source's-eye images.)
 
@@ -20,11 +20,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..geometry.pose import euler_to_matrix
-from ..geometry.projection import ProjectionModel
+from ..geometry.projection import VIEW_NAMES, ProjectionModel
 
-VIEW_NAMES = ("PA", "LAT")
 # (beam direction source -> detector, image-down direction) in world LPS
-_VIEW_AXES = {"PA": ((0.0, -1.0, 0.0), (0.0, 0.0, -1.0)), "LAT": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0))}
+_VIEW_AXES = {"pa": ((0.0, -1.0, 0.0), (0.0, 0.0, -1.0)), "lat": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0))}
 
 
 @dataclass(frozen=True)
@@ -72,7 +71,7 @@ def default_isocentre(models=None):
 
 
 def biplanar_views(isocentre=None, geometry=CArmGeometry(), rng=None, jitter=None):
-    """{"PA": ProjectionModel, "LAT": ProjectionModel}. With ``rng`` (np.random.Generator) each view is
+    """{"pa": ProjectionModel, "lat": ProjectionModel}. With ``rng`` (np.random.Generator) each view is
     jittered: C-arm rotation about the isocentre (``jitter['deg']``, default 1.5 deg per axis), isocentre shift
     (``'mm'``, 3 mm), source distance (``'sid_mm'``, 15 mm) and principal point (``'px'``, 4 px)."""
     iso = default_isocentre() if isocentre is None else np.asarray(isocentre, float)

@@ -3,9 +3,9 @@
 
 Writes into ``--out DIR``:
 
-* ``PA.npy`` / ``LAT.npy``: display images float32 in [0, 1] (bone bright), ``PA.png`` / ``LAT.png`` the same
-  as 16-bit PNG (value * 65535), ``PA_log.npy`` / ``LAT_log.npy`` the detector's -log(I/I0);
-* ``PA.yaml`` / ``LAT.yaml``: CameraInfo-like calibration (width, height, distortion_model, d, k, r, p with
+* ``pa.npy`` / ``lat.npy``: display images float32 in [0, 1] (bone bright), ``pa.png`` / ``lat.png`` the same
+  as 16-bit PNG (value * 65535), ``pa_log.npy`` / ``lat_log.npy`` the detector's -log(I/I0);
+* ``pa.yaml`` / ``lat.yaml``: CameraInfo-like calibration (width, height, distortion_model, d, k, r, p with
   ``p`` acting on world points in METRES as ROS does; ``r`` identity; plus the pinhole decomposition);
 * ``ground_truth.json``: per vertebra pose / landmarks in mm and metres (``anatomy.vertebra_io``) + the
   deformation parameters, the applied transforms and the views;
@@ -112,7 +112,8 @@ def run(args):
     import yaml
 
     from ..anatomy.vertebra_io import dump_vertebrae, vertebra_record
-    from .geometry import CArmGeometry, VIEW_NAMES
+    from ..geometry.projection import VIEW_NAMES
+    from .geometry import CArmGeometry
     from .variants import make_variant
     from .xray import hu_to_mu, simulate_biplanar
 

@@ -181,7 +181,7 @@ def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coars
 class PhantomVariant:
     """A deformed patient: ``hu`` / ``labels`` arrays on the CT grid ``affine``, ground-truth ``models``
     {level: VertebraModel with pose'_k = T_k @ pose_k}, the applied ``transforms`` {level: 4x4 world},
-    ``views`` {"PA", "LAT": ProjectionModel} and the parameters."""
+    ``views`` {"pa", "lat": ProjectionModel} and the parameters."""
 
     hu: np.ndarray
     labels: np.ndarray
