@@ -17,6 +17,7 @@ COMMANDS = {
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation", "paper Table II: structure separation"),
+    ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
 }
 

@@ -28,8 +28,44 @@ CUT_FRACTION = 0.25
 HU_AIR = -1000.0
 
 
+CT_DIR_VARIABLE = "XDRR_CT_DIR"
+
+
+def use_ct_files(ct_path, labels_path, structures_path=None):
+    """Make another CT the phantom of this process (before anything loads it): a folder under the cache
+    with links named as the bundled data (``cxr.nii.gz``, ``mask.nii.gz``, ``structures.csv``; the
+    TotalSegmentator id table of the bundled CT unless given), named by ``$XDRR_CT_DIR``."""
+    import hashlib
+    import os
+
+    from .. import cache_dir
+
+    files = {"cxr.nii.gz": ct_path, "mask.nii.gz": labels_path,
+             "structures.csv": structures_path or data_dir() / "structures.csv"}
+    files = {k: pathlib.Path(v).resolve() for k, v in files.items()}
+    for name, path in files.items():
+        if not path.is_file():
+            raise FileNotFoundError(f"{name.split('.')[0]} file not found: {path}")
+    key = hashlib.sha1("|".join(str(v) for v in files.values()).encode()).hexdigest()[:12]
+    folder = cache_dir() / "ct" / key
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, path in files.items():
+        link = folder / name
+        if link.is_symlink() or link.exists():
+            link.unlink()
+        link.symlink_to(path)
+    os.environ[CT_DIR_VARIABLE] = str(folder)
+    load_ct.cache_clear()
+    return folder
+
+
 def data_dir():
-    """Folder holding ``cxr.nii.gz``, ``mask.nii.gz`` and ``structures.csv`` (the diffdrr package data)."""
+    """Folder holding ``cxr.nii.gz``, ``mask.nii.gz`` and ``structures.csv``: ``$XDRR_CT_DIR`` when set
+    (:func:`use_ct_files`), else the diffdrr package data (the bundled CT)."""
+    import os
+
+    if os.environ.get(CT_DIR_VARIABLE):
+        return pathlib.Path(os.environ[CT_DIR_VARIABLE])
     try:
         path = pathlib.Path(str(importlib.resources.files("diffdrr") / "data"))
     except ModuleNotFoundError:  # pragma: no cover - diffdrr is a declared (--no-deps) dependency

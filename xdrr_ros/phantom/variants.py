@@ -36,6 +36,7 @@ from ..geometry.pose import apply_transform, euler_to_matrix, invert_rigid
 from .ct import load_ct
 from .geometry import CArmGeometry, biplanar_views, default_isocentre
 from .models import ct_vertebra_models
+from .shape_variation import deform_model, random_shape_variation
 
 
 def _axis_angle(axis, deg):
@@ -81,10 +82,19 @@ def deformity_transforms(models, cobb_deg=0.0, apex="T8", half_span=4, apex_rota
     return out
 
 
+_TENSORS = {}
+
+
 def _as_tensor(volume):
+    """(1, 1, I, J, K) float32 torch view of a read-only CT array (converted once per array)."""
     import torch
 
-    return torch.from_numpy(np.ascontiguousarray(volume, np.float32))[None, None]
+    key = id(volume)
+    if key not in _TENSORS or _TENSORS[key][0] is not volume:
+        if len(_TENSORS) >= 4:
+            _TENSORS.clear()
+        _TENSORS[key] = (volume, torch.from_numpy(np.ascontiguousarray(volume, np.float32))[None, None])
+    return _TENSORS[key][1]
 
 
 def _grid_sample(vol, idx, mode):
@@ -99,15 +109,34 @@ def _grid_sample(vol, idx, mode):
     return out.reshape(np.shape(idx)[:-1]).numpy()
 
 
-def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coarse_step=(6, 6, 2)):
-    """Deformed (hu, labels) arrays (see module doc). ``models``: undeformed VertebraModels (for their
-    surfaces), ``transforms``: {level: 4x4 world -> world}."""
-    import torch
-    from scipy import ndimage
+class VertebraMotion:
+    """How one vertebra moves from the CT into a variant: shape variation D in its local frame (undeformed
+    pose P), then the rigid deformity T. World forward map x -> T P D(P^-1 x); backward y -> P D^-1(P^-1 T^-1 y)."""
+
+    def __init__(self, transform, pose, variation=None):
+        self.transform = np.asarray(transform, float)
+        self.pose = np.asarray(pose, float)
+        self.variation = variation
+
+    def forward(self, x):
+        """Original world points (n, 3) -> variant world points."""
+        if self.variation is not None:
+            x = apply_transform(self.pose, self.variation(apply_transform(invert_rigid(self.pose), x)))
+        return apply_transform(self.transform, x)
+
+    def backward(self, y):
+        """Variant world points (n, 3) -> original world points (where to sample the CT)."""
+        x = apply_transform(invert_rigid(self.transform), y)
+        if self.variation is not None:
+            x = apply_transform(self.pose, self.variation.inverse(apply_transform(invert_rigid(self.pose), x)))
+        return x
+
+
+def _blended_displacement(ct, models, motions, sigma_mm, background_mm, step):
+    """Coarse backward displacement (voxels) of the tissue: the motions blended by surface distance."""
     from scipy.spatial import cKDTree
 
     shape = np.array(ct.shape)
-    step = np.array(coarse_step)
     n_c = np.ceil((shape - 1) / step).astype(int) + 1
     ci = [np.arange(n) * s for n, s in zip(n_c, step)]
     cidx = np.stack(np.meshgrid(*ci, indexing="ij"), axis=-1).reshape(-1, 3).astype(float)
@@ -115,20 +144,26 @@ def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coars
     w0 = np.exp(-0.5 * (background_mm / sigma_mm) ** 2)
     num = w0 * x
     den = np.full(len(x), w0)
-    for lv, t in transforms.items():
-        verts = apply_transform(t @ models[lv].pose, models[lv].mesh.outer)
+    for lv, motion in motions.items():
+        verts = motion.forward(apply_transform(models[lv].pose, models[lv].mesh.outer))
         d, _ = cKDTree(verts).query(x, distance_upper_bound=4 * sigma_mm)
         w = np.exp(-0.5 * (np.minimum(d, 4 * sigma_mm) / sigma_mm) ** 2)
         w[~np.isfinite(d)] = 0.0
-        num += w[:, None] * apply_transform(invert_rigid(t), x)
+        near = w > 0
+        num[near] += w[near, None] * motion.backward(x[near])
         den += w
     src = ct.world_to_voxel(num / den[:, None])
-    disp = (src - cidx).reshape(*n_c, 3)
+    return (src - cidx).reshape(*n_c, 3), n_c
+
+
+def _resample_tissue(ct, hu, labels, disp, n_c, step):
+    """Resample HU (trilinear) and labels (nearest) in place where the coarse displacement moves."""
+    import torch
+
+    shape = np.array(ct.shape)
     moving = np.linalg.norm(disp, axis=-1) > 0.02
-    hu = np.array(ct.hu, np.float32)
-    labels = np.array(ct.labels)
     if not moving.any():
-        return hu, labels
+        return
     cm = np.argwhere(moving)
     lo = np.maximum((cm.min(axis=0) - 1) * step, 0)
     hi = np.minimum((cm.max(axis=0) + 1) * step + 1, shape)
@@ -145,35 +180,53 @@ def warp_volume(ct, models, transforms, sigma_mm=12.0, background_mm=50.0, coars
                         (gi + dfull[0]) * norm_v[0] - 1], dim=-1)[None]
     del gi, gj, gk, dfull
     sl = tuple(slice(a, b) for a, b in zip(lo, hi))
-    hu_t, lab_t = _as_tensor(ct.hu), _as_tensor(ct.labels)
     sample = torch.nn.functional.grid_sample
-    hu[sl] = sample(hu_t, grid, mode="bilinear", padding_mode="border", align_corners=True)[0, 0].numpy()
-    labels[sl] = sample(lab_t, grid, mode="nearest", padding_mode="border",
+    hu[sl] = sample(_as_tensor(ct.hu), grid, mode="bilinear", padding_mode="border",
+                    align_corners=True)[0, 0].numpy()
+    labels[sl] = sample(_as_tensor(ct.labels), grid, mode="nearest", padding_mode="border",
                         align_corners=True)[0, 0].numpy().astype(np.uint8)
-    del grid
-    boxes = ndimage.find_objects(ct.labels)
-    to_world = np.asarray(ct.affine, float)
-    to_voxel = np.linalg.inv(to_world)
-    # exact rigid motion of each vertebra's own voxels
-    for lv, t in transforms.items():
-        lid = ct.level_ids[lv]
-        bb = boxes[lid - 1]
-        corners = ct.voxel_to_world(np.array([[b.start - 2 for b in bb], [b.stop + 1 for b in bb]]))
-        box = np.stack(np.meshgrid(*corners.T, indexing="ij"), axis=-1).reshape(-1, 3)
-        bidx = ct.world_to_voxel(apply_transform(t, box))
-        blo = np.clip(np.floor(bidx.min(axis=0)).astype(int), 0, shape)
-        bhi = np.clip(np.ceil(bidx.max(axis=0)).astype(int) + 1, 0, shape)
-        m = (to_voxel @ invert_rigid(t) @ to_world).astype(np.float32)  # output voxel -> source voxel
-        grid = np.stack(np.meshgrid(*[np.arange(a, b, dtype=np.float32) for a, b in zip(blo, bhi)],
-                                    indexing="ij"), axis=-1)
-        srcv = grid @ m[:3, :3].T + m[:3, 3]
-        lab = _grid_sample(lab_t, srcv, "nearest").astype(np.uint8)
-        own = lab == lid
-        bsl = tuple(slice(a, b) for a, b in zip(blo, bhi))
-        sub_hu, sub_lab = hu[bsl], labels[bsl]
-        sub_lab[sub_lab == lid] = 0
-        sub_hu[own] = _grid_sample(hu_t, srcv[own], "bilinear")
-        sub_lab[own] = lid
+
+
+def _move_vertebra_voxels(ct, hu, labels, level, motion, margin_mm=6.0):
+    """Overwrite the moved vertebra's own voxels exactly: where label_k(backward(y)) holds,
+    HU(y) = HU(backward(y)) (the rigid part is exact; the shape variation through its inverse)."""
+    from scipy import ndimage
+
+    shape = np.array(ct.shape)
+    lid = ct.level_ids[level]
+    bb = ndimage.find_objects((ct.labels == lid).astype(np.uint8))[0]
+    corners = ct.voxel_to_world(np.array([[b.start - 2 for b in bb], [b.stop + 1 for b in bb]]))
+    box = np.stack(np.meshgrid(*corners.T, indexing="ij"), axis=-1).reshape(-1, 3)
+    moved = motion.forward(box)
+    margin = margin_mm / ct.spacing
+    bidx = ct.world_to_voxel(moved)
+    blo = np.clip(np.floor(bidx.min(axis=0) - margin).astype(int), 0, shape)
+    bhi = np.clip(np.ceil(bidx.max(axis=0) + margin).astype(int) + 1, 0, shape)
+    grid = np.stack(np.meshgrid(*[np.arange(a, b, dtype=float) for a, b in zip(blo, bhi)], indexing="ij"),
+                    axis=-1)
+    srcv = ct.world_to_voxel(motion.backward(ct.voxel_to_world(grid.reshape(-1, 3)))).reshape(grid.shape)
+    srcv = srcv.astype(np.float32)
+    lab = _grid_sample(_as_tensor(ct.labels), srcv, "nearest").astype(np.uint8)
+    own = lab == lid
+    bsl = tuple(slice(a, b) for a, b in zip(blo, bhi))
+    sub_hu, sub_lab = hu[bsl], labels[bsl]
+    sub_lab[sub_lab == lid] = 0
+    sub_hu[own] = _grid_sample(_as_tensor(ct.hu), srcv[own], "bilinear")
+    sub_lab[own] = lid
+
+
+def warp_volume(ct, models, motions, sigma_mm=12.0, background_mm=50.0, coarse_step=(6, 6, 2)):
+    """Deformed (hu, labels) arrays (see module doc). ``models``: undeformed VertebraModels (for their
+    surfaces), ``motions``: {level: :class:`VertebraMotion`} (or 4x4 world -> world rigid transforms)."""
+    motions = {lv: m if isinstance(m, VertebraMotion) else VertebraMotion(m, models[lv].pose)
+               for lv, m in motions.items()}
+    step = np.array(coarse_step)
+    hu = np.array(ct.hu, np.float32)
+    labels = np.array(ct.labels)
+    disp, n_c = _blended_displacement(ct, models, motions, sigma_mm, background_mm, step)
+    _resample_tissue(ct, hu, labels, disp, n_c, step)
+    for lv, motion in motions.items():
+        _move_vertebra_voxels(ct, hu, labels, lv, motion)
     return hu, labels
 
 
@@ -192,25 +245,44 @@ class PhantomVariant:
     params: dict = field(default_factory=dict)
 
 
+def vertebra_motions(base, transforms, shape_variation=0.0, seed=0):
+    """{level: VertebraMotion} and the moved ground-truth models {level: VertebraModel}. With
+    ``shape_variation`` > 0 each vertebra's shape is varied (:mod:`.shape_variation`, amplitudes scaled by
+    it; seeded per level) and the ground truth carries the varied mesh, landmarks and re-derived frame."""
+    motions, moved = {}, {}
+    for lv, m in base.items():
+        variation = None
+        if shape_variation > 0:
+            rng = np.random.default_rng([seed, 2, level_index(lv)])
+            variation = random_shape_variation(m.mesh.outer, rng, amplitude=shape_variation)
+            m, _ = deform_model(m, variation)
+        motions[lv] = VertebraMotion(transforms[lv], base[lv].pose, variation)
+        moved[lv] = VertebraModel(lv, m.mesh, m.landmarks_local, transforms[lv] @ m.pose, m.shape_coefficients)
+    return motions, moved
+
+
 def make_variant(seed=0, cobb_deg=0.0, apex="T8", half_span=4, apex_rotation_deg=None, jitter_deg=1.0,
-                 jitter_mm=0.5, view_jitter=True, geometry=CArmGeometry(), levels=None, warp=True):
-    """One seeded variant of the real CT (cobb 0 with zero jitters and ``view_jitter=False`` = the
-    undeformed CT). ``warp=False`` skips resampling the volume (ground truth only)."""
+                 jitter_mm=0.5, view_jitter=True, geometry=CArmGeometry(), levels=None, warp=True,
+                 shape_variation=0.0):
+    """One seeded variant of the real CT (cobb 0 with zero jitters, ``view_jitter=False`` and
+    ``shape_variation=0`` = the undeformed CT). ``shape_variation`` scales the per-vertebra anatomical
+    variation (1.0: published inter-subject amplitudes; 0: the CT's own shapes). ``warp=False`` skips
+    resampling the volume (ground truth only)."""
     ct = load_ct()
     base = ct_vertebra_models(levels)
     rng = np.random.default_rng(seed)
     transforms = deformity_transforms(base, cobb_deg, apex, half_span, apex_rotation_deg, jitter_deg,
                                       jitter_mm, rng)
-    identity = all(np.allclose(t, np.eye(4)) for t in transforms.values())
+    motions, moved = vertebra_motions(base, transforms, shape_variation, seed)
+    identity = shape_variation <= 0 and all(np.allclose(t, np.eye(4)) for t in transforms.values())
     if identity or not warp:
         hu, labels = ct.hu, ct.labels
     else:
-        hu, labels = warp_volume(ct, base, transforms)
-    moved = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, transforms[lv] @ m.pose, m.shape_coefficients)
-             for lv, m in base.items()}
+        hu, labels = warp_volume(ct, base, motions)
     views = biplanar_views(default_isocentre(base), geometry, rng=np.random.default_rng([seed, 1])
                            if view_jitter else None)
     params = {"seed": seed, "cobb_deg": cobb_deg, "apex": apex, "half_span": half_span,
               "apex_rotation_deg": 0.4 * cobb_deg if apex_rotation_deg is None else apex_rotation_deg,
-              "jitter_deg": jitter_deg, "jitter_mm": jitter_mm, "view_jitter": view_jitter}
+              "jitter_deg": jitter_deg, "jitter_mm": jitter_mm, "view_jitter": view_jitter,
+              "shape_variation": shape_variation}
     return PhantomVariant(hu, labels, ct.affine, moved, transforms, views, params)

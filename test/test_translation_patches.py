@@ -1,0 +1,94 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Translator patch geometry and paired augmentation: known answers on synthetic vertebrae (no CT)."""
+import numpy as np
+import pytest
+
+from xdrr_ros.anatomy.vertebra import VertebraModel
+from xdrr_ros.drr.synthetic import sphere_mesh
+from xdrr_ros.geometry.patch import vertebra_patch_transform
+from xdrr_ros.phantom.geometry import CArmGeometry, carm_view
+from xdrr_ros.translation.appearance import normalise_patch
+from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
+from xdrr_ros.translation.patches import crop_patch, endplate_homography, warp_patch
+
+LANDMARKS = np.array([[-22.0, 10.0, 0.0], [-22.0, -10.0, 0.0], [0.0, 0.0, 11.0], [0.0, 0.0, -11.0]])
+SIZE = 64
+
+
+def _model(label, z_mm, offset=(0.0, 0.0, 0.0)):
+    pose = np.eye(4)
+    pose[:3, 3] = np.array([0.0, 0.0, z_mm]) + offset
+    return VertebraModel(label, sphere_mesh(radius=12.0, cortex=1.0, subdivisions=3), LANDMARKS, pose)
+
+
+def _view():
+    return carm_view((0.0, -1.0, 0.0), (0.0, 0.0, -1.0), np.zeros(3), CArmGeometry().scaled(256))
+
+
+def _dot_image(view, point, shape=(256, 256)):
+    """An image with one bright pixel-wide Gaussian dot at the projection of ``point``."""
+    u, v = view.project(np.asarray(point, float))
+    vv, uu = np.mgrid[0:shape[0], 0:shape[1]]
+    return np.exp(-((uu - u) ** 2 + (vv - v) ** 2) / (2 * 1.5 ** 2)).astype(np.float32)
+
+
+def _peak(img):
+    """Sub-pixel location (u, v) of the intensity centroid of an image's bright part."""
+    w = np.where(img > 0.5 * img.max(), img, 0.0)
+    vv, uu = np.mgrid[0:img.shape[0], 0:img.shape[1]]
+    return np.array([(uu * w).sum() / w.sum(), (vv * w).sum() / w.sum()])
+
+
+@pytest.mark.parametrize("shift, scale, rotation", [((0, 0, 0), 1.0, 0.0), ((4.0, -3.0, 5.0), 0.9, 17.0)])
+def test_crop_lands_world_points_where_the_transform_says(shift, scale, rotation):
+    view = _view()
+    initial = _model("T8", 0.0, offset=(3.0, 2.0, -4.0))         # a run-time crop: initial model off by mm
+    a, side_px = vertebra_patch_transform(view, initial, SIZE, shift_mm=shift, scale=scale, rotation_deg=rotation)
+    patch_view = view.with_patch_transform(a, SIZE, SIZE)
+    for point in ([0.0, 0.0, 0.0], [8.0, 0.0, 10.0], [-10.0, 0.0, -6.0]):
+        crop = crop_patch(_dot_image(view, point), a, SIZE)
+        np.testing.assert_allclose(_peak(crop), patch_view.project(np.array(point)), atol=0.15)
+    centre = initial.pose[:3, 3] + np.asarray(shift, float)
+    np.testing.assert_allclose(patch_view.project(centre), [(SIZE - 1) / 2] * 2, atol=1e-9)
+    assert side_px > 0
+
+
+def test_endplate_homography_moves_a_marker_identically_in_input_and_target():
+    h = endplate_homography(SIZE, 4.0, -5.0)
+    marker = np.zeros((SIZE, SIZE), np.float32)
+    marker[14:17, 40:43] = 1.0
+    xray, target = warp_patch(marker, h), warp_patch(np.stack([0 * marker, marker, 0 * marker]), h)
+    np.testing.assert_array_equal(xray, target[1])
+    moved = _peak(xray)
+    expected = h @ np.array([41.0, 15.0, 1.0])
+    np.testing.assert_allclose(moved, expected[:2] / expected[2], atol=0.2)
+    assert np.linalg.norm(moved - [41.0, 15.0]) > 0.5            # it did move
+
+
+def test_pair_sampler_pairs_input_and_target_under_augmentation():
+    view = _view()
+    models = {lv: _model(lv, z) for lv, z in (("T7", 30.0), ("T8", 0.0), ("T9", -30.0))}
+    # the X-ray's only structure: a dot at the middle vertebra's centre; target: the rendered spheres
+    dot = _dot_image(view, models["T8"].pose[:3, 3])
+    data = VariantData(0, {"pa": view}, {"pa": np.zeros((256, 256), np.float16)},
+                       {"pa": np.zeros((256, 256), np.float16)}, models)
+    sampler = PairSampler([data], "pa", ["T8"], SIZE, Augmentation(), seed=3)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        x, y = sampler.pair(0, "T8", rng, display=dot)
+        assert x.shape == (1, SIZE, SIZE) and y.shape == (3, SIZE, SIZE)
+        # the dot (input) and the middle sphere's DRR (target) stay on the same pixel (a projective warp moves
+        # a disc's centroid slightly differently from a point's: < 1 px; an unpaired warp moves it by several)
+        np.testing.assert_allclose(_peak(x[0]), _peak(y[1]), atol=1.0)
+        sup, inf = (_peak(y[c]) for c in (0, 2))
+        assert np.linalg.norm(sup - _peak(y[1])) > 10 and np.linalg.norm(inf - _peak(y[1])) > 10
+
+
+def test_normalise_patch_conventions():
+    rng = np.random.default_rng(1)
+    img = rng.uniform(0.2, 0.8, (32, 32)).astype(np.float32)
+    z = normalise_patch(img)
+    assert abs(z.mean()) < 1e-5 and abs(z.std() - 1.0) < 1e-3
+    np.testing.assert_allclose(normalise_patch(65535 * img), z, atol=1e-4)         # any scale / encoding
+    np.testing.assert_allclose(normalise_patch(1.0 - img, bone_bright=False), z, atol=1e-4)
+    assert not normalise_patch(np.full((8, 8), 3.0)).any()

@@ -1,0 +1,244 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The paired phantom dataset: X-ray patch (input) -> ground-truth 3-channel DRR patch (target).
+
+Variants (:func:`variant_recipe`): each seed draws a scoliotic posture (Cobb 0-50 deg either side, apex T5-T10,
+half span 3-5 levels, axial rotation 0.2-0.6 x Cobb), per-vertebra jitter, C-arm jitter and the anatomical
+shape variation of :mod:`xdrr_ros.phantom.shape_variation` (so every variant has its own vertebra shapes).
+Splits by seed: :data:`TRAIN_SEEDS`, :data:`VALIDATION_SEEDS` (model selection); evaluations and the demo
+use other seeds. Splits by level: :data:`HELD_OUT_LEVELS` are never the middle vertebra of a training pair
+(they do appear, partly, as the superior / inferior neighbour of the adjacent levels' patches).
+
+Per variant and view the cache holds two line-integral images of the full detector (the ``soft`` and
+``bone`` parts of :mod:`xdrr_ros.translation.appearance`, float16) and the ground-truth models (their varied
+meshes, landmarks, poses): ``cache_dir()/translator_data/<ct stamp>/<seed>-<size>.npz``, built once.
+
+Pairs (:class:`PairSampler`): crop geometry from :func:`xdrr_ros.geometry.patch.vertebra_patch_transform`
+with the paper's augmentation (crop centre +-5 mm, scale 0.9-1.1, in-plane rotation +-20 deg), the target
+rendered with the same patch view (Eq. 2 mesh DRR of the superior / middle / inferior ground-truth meshes),
+then one endplate homography (+-5 deg per endplate) applied to input and target alike: paired by
+construction. Input appearance randomised (:func:`randomised_xray`) or the phantom's standard radiograph
+(:func:`standard_display`, what ``xdrr simulate`` and the demo produce).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import cache_dir
+from ..anatomy.labels import neighbours
+from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
+from ..geometry.patch import vertebra_patch_transform
+from ..geometry.projection import VIEW_NAMES, ProjectionModel
+from .appearance import AppearanceRanges, normalise_patch, randomised_xray
+from .patches import crop_patch, endplate_homography, warp_patch
+
+TRAIN_SEEDS = tuple(range(100, 124))
+VALIDATION_SEEDS = tuple(range(200, 204))
+HELD_OUT_LEVELS = ("T4", "T8", "L1")
+DETECTOR_SIZE = 1024
+DATA_VERSION = "translator-data-1"
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """The paper's augmentation ranges (Sec. III.C)."""
+
+    shift_mm: float = 5.0
+    scale: tuple = (0.9, 1.1)
+    rotation_deg: float = 20.0
+    endplate_deg: float = 5.0
+
+
+NO_AUGMENTATION = Augmentation(0.0, (1.0, 1.0), 0.0, 0.0)
+
+
+def variant_recipe(seed):
+    """Keyword arguments of :func:`xdrr_ros.phantom.variants.make_variant` for a dataset seed."""
+    rng = np.random.default_rng([seed, 31])
+    cobb = float(rng.uniform(0.0, 50.0) * rng.choice([-1.0, 1.0]))
+    return dict(seed=seed, cobb_deg=cobb, apex=str(rng.choice(["T5", "T6", "T7", "T8", "T9", "T10"])),
+                half_span=int(rng.integers(3, 6)), apex_rotation_deg=float(rng.uniform(0.2, 0.6) * cobb),
+                jitter_deg=1.5, jitter_mm=0.7, shape_variation=1.0)
+
+
+@dataclass
+class VariantData:
+    """One variant's detector line integrals per view and its ground-truth models."""
+
+    seed: int
+    views: dict          # {view name: ProjectionModel}
+    soft: dict           # {view name: (H, W) float16}
+    bone: dict
+    models: dict         # {level: VertebraModel (world pose)}
+
+    def line_integral(self, view):
+        """The physical line integral (H, W) float32 of ``view`` (soft + bone)."""
+        return self.soft[view].astype(np.float32) + self.bone[view].astype(np.float32)
+
+
+def _ct_stamp():
+    from ..phantom.ct import data_dir
+
+    st = [os.stat(data_dir() / n) for n in ("cxr.nii.gz", "mask.nii.gz")]
+    return hashlib.sha1(json.dumps([[s.st_size, int(s.st_mtime)] for s in st]).encode()).hexdigest()[:10]
+
+
+def _cache_path(seed, size):
+    return cache_dir() / "translator_data" / f"{DATA_VERSION}-{_ct_stamp()}" / f"{seed}-{size}.npz"
+
+
+def build_variant_data(seed, size=DETECTOR_SIZE):
+    """Simulate one variant (no cache): line integrals of both views, ground-truth models."""
+    from ..phantom.geometry import CArmGeometry
+    from ..phantom.variants import make_variant
+    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
+
+    variant = make_variant(geometry=CArmGeometry().scaled(size), **variant_recipe(seed))
+    hu = variant.hu
+    soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
+    bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
+    soft = {n: line_integrals(soft_mu, variant.affine, variant.views[n]).astype(np.float16) for n in VIEW_NAMES}
+    bone = {n: line_integrals(bone_mu, variant.affine, variant.views[n]).astype(np.float16) for n in VIEW_NAMES}
+    return VariantData(seed, {n: variant.views[n] for n in VIEW_NAMES}, soft, bone, variant.models)
+
+
+def _save(path, data):
+    arrays = {}
+    for n in VIEW_NAMES:
+        v = data.views[n]
+        arrays.update({f"{n}_p": v.p, f"{n}_wh": np.array([v.width, v.height]), f"{n}_soft": data.soft[n],
+                       f"{n}_bone": data.bone[n]})
+    for lv, m in data.models.items():
+        arrays.update({f"m_{lv}_outer": m.mesh.outer, f"m_{lv}_inner": m.mesh.inner, f"m_{lv}_faces": m.mesh.faces,
+                       f"m_{lv}_landmarks": m.landmarks_local, f"m_{lv}_pose": m.pose})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, levels=np.array(list(data.models)), **arrays)
+    os.replace(tmp, path)
+
+
+def _load(path, seed):
+    with np.load(path) as z:
+        views = {n: ProjectionModel(z[f"{n}_p"], *map(int, z[f"{n}_wh"])) for n in VIEW_NAMES}
+        models = {}
+        for lv in z["levels"].tolist():
+            mesh = TwoLayerMesh(z[f"m_{lv}_outer"], z[f"m_{lv}_inner"], z[f"m_{lv}_faces"].astype(np.int32))
+            models[lv] = VertebraModel(lv, mesh, z[f"m_{lv}_landmarks"], z[f"m_{lv}_pose"])
+        return VariantData(seed, views, {n: z[f"{n}_soft"] for n in VIEW_NAMES},
+                           {n: z[f"{n}_bone"] for n in VIEW_NAMES}, models)
+
+
+def variant_data(seed, size=DETECTOR_SIZE):
+    """:class:`VariantData` of a seed, from the cache or built (and cached) now."""
+    path = _cache_path(seed, size)
+    if path.exists():
+        try:
+            return _load(path, seed)
+        except (OSError, ValueError, KeyError):
+            pass
+    data = build_variant_data(seed, size)
+    _save(path, data)
+    return data
+
+
+def load_variants(seeds, size=DETECTOR_SIZE, progress=True):
+    """[VariantData] for ``seeds`` (built where missing, with a progress bar)."""
+    from tqdm import tqdm
+
+    return [variant_data(s, size) for s in tqdm(list(seeds), desc="phantom variants", disable=not progress)]
+
+
+def standard_display(data, view, seed=0):
+    """The phantom's standard radiograph of ``view`` (the ``xdrr simulate`` / demo defaults: 1e5 photons,
+    5 % scatter, unsharp mask, percentile window), float32 [0, 1], bone bright."""
+    from ..phantom.xray import detector_response, display_image
+
+    log_img = detector_response(data.line_integral(view), photons=1e5, scatter_fraction=0.05,
+                                rng=np.random.default_rng([data.seed, seed]))
+    return display_image(log_img)[0]
+
+
+class PairSampler:
+    """Paired (input, target) patches of one view from variants (see module doc). Targets are DRR values
+    in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
+
+    def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
+                 appearance=AppearanceRanges(), seed=0):
+        from ..drr.renderer import MeshDRRRenderer
+
+        self.variants, self.view, self.size = list(variants), view, int(size)
+        self.augmentation, self.appearance = augmentation, appearance
+        self.rng = np.random.default_rng(seed)
+        self.items = [(k, lv) for k, d in enumerate(self.variants) for lv in levels if lv in d.models]
+        if not self.items:
+            raise ValueError(f"no variant holds any of the levels {levels}")
+        first = self.variants[0].views[view]
+        self.renderer = MeshDRRRenderer([first.with_patch_transform(np.eye(3), self.size, self.size)])
+        for k, d in enumerate(self.variants):
+            for lv, m in d.models.items():
+                self.renderer.add_object(f"{k}/{lv}", m.mesh)
+
+    def _geometry(self, data, level, rng):
+        aug = self.augmentation
+        a, _ = vertebra_patch_transform(data.views[self.view], data.models[level], self.size,
+                                        shift_mm=rng.uniform(-aug.shift_mm, aug.shift_mm, 3),
+                                        scale=rng.uniform(*aug.scale),
+                                        rotation_deg=rng.uniform(-aug.rotation_deg, aug.rotation_deg))
+        return a
+
+    def target(self, k, level, a):
+        """(3, size, size) ground-truth DRR patch of variant k's ``level`` in the patch of ``a``."""
+        data = self.variants[k]
+        up, down = neighbours(level)
+        trio = [x if x in data.models else None for x in (up, level, down)]
+        present = [x for x in trio if x is not None]
+        self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
+        imgs = self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None]) for x in present],
+                                            combine="channels")[0, 0]
+        out = np.zeros((3, self.size, self.size), np.float32)
+        for c, x in enumerate(trio):
+            if x is not None:
+                out[c] = imgs[present.index(x)]
+        return out
+
+    def pair(self, k, level, rng, randomise=True, display=None):
+        """One (input (1, S, S) normalised, target (3, S, S) mm) pair of variant k's ``level``; ``display``
+        (the full standard radiograph) is cropped instead of a randomised formation when given."""
+        data = self.variants[k]
+        a = self._geometry(data, level, rng)
+        if display is not None:
+            xray = crop_patch(display, a, self.size)
+        else:
+            soft = crop_patch(data.soft[self.view], a, self.size)
+            bone = crop_patch(data.bone[self.view], a, self.size)
+            xray = randomised_xray(soft, bone, rng, self.appearance) if randomise else np.exp(-(soft + bone))
+        target = self.target(k, level, a)
+        if self.augmentation.endplate_deg > 0:
+            e = self.augmentation.endplate_deg
+            h = endplate_homography(self.size, rng.uniform(-e, e), rng.uniform(-e, e))
+            xray, target = warp_patch(xray, h), warp_patch(target, h)
+        return normalise_patch(xray)[None], target
+
+    def batch(self, n):
+        """(inputs (n, 1, S, S), targets (n, 3, S, S)) drawn with the sampler's generator."""
+        picks = self.rng.integers(0, len(self.items), n)
+        pairs = [self.pair(*self.items[i], self.rng) for i in picks]
+        return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+
+
+def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0):
+    """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
+    the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
+    augmentation. Returns (inputs (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
+    aug = Augmentation(shift_mm, (1.0, 1.0), 0.0, 0.0)
+    sampler = PairSampler(variants, view, levels, size, aug, seed=seed)
+    rng = np.random.default_rng([seed, 17])
+    displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
+    pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]
+    keys = [(sampler.variants[k].seed, lv) for k, lv in sampler.items]
+    sampler.renderer.release()
+    return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs]), keys

@@ -1,0 +1,87 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``xdrr train translator --view pa|lat``: train one view's X-ray -> DRR translator on phantom variants.
+
+Any CT with TotalSegmentator-style vertebra labels can be the phantom (``--ct CT.nii.gz --labels
+MASK.nii.gz``; default the bundled CT). The run folder (``--out``, default under the cache dir) holds the
+checkpoint: running the same command again resumes. ``--export PATH`` (or ``--export package``) writes the
+best generator as shipped weights with the split and the command in its metadata.
+"""
+from __future__ import annotations
+
+import datetime
+import shlex
+import sys
+
+from .. import cache_dir
+
+
+def add_arguments(parser):
+    parser.add_argument("--view", required=True, choices=["pa", "lat"], help="which view's converter")
+    parser.add_argument("--ct", help="CT volume (NIfTI); default: the bundled CT")
+    parser.add_argument("--labels", help="TotalSegmentator-style label volume (NIfTI) of --ct")
+    parser.add_argument("--iterations", type=int, default=6000, help="training iterations (default 6000)")
+    parser.add_argument("--size", type=int, default=128, help="patch side in pixels, a power of 2 (default 128)")
+    parser.add_argument("--ngf", type=int, default=24, help="generator base width (default 24)")
+    parser.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    parser.add_argument("--train-variants", type=int, default=0,
+                        help="use only the first N training variants (default: all)")
+    parser.add_argument("--out", help="run folder (default: <cache>/translator_runs/<view>-<size>-<ngf>)")
+    parser.add_argument("--export", help="write the best model as weights to PATH ('package': the shipped "
+                                         "weights of this install)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _validate(args):
+    if args.size < 32 or args.size & (args.size - 1):
+        raise SystemExit(f"xdrr train translator: --size must be a power of 2 >= 32, got {args.size}")
+    for name in ("iterations", "ngf", "batch"):
+        if getattr(args, name) < 1:
+            raise SystemExit(f"xdrr train translator: --{name} must be >= 1")
+    if bool(args.ct) != bool(args.labels):
+        raise SystemExit("xdrr train translator: --ct and --labels go together")
+
+
+def run(args):
+    import torch
+
+    from ..anatomy.labels import sort_cranial_to_caudal
+    from . import dataset as ds
+    from .networks import UNetGenerator
+    from .training import TrainConfig, train
+    from .translator import export_weights, weights_path
+
+    _validate(args)
+    if args.ct:
+        from ..phantom.ct import use_ct_files
+
+        use_ct_files(args.ct, args.labels)
+    config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, batch=args.batch,
+                         iterations=args.iterations, seed=args.seed, threads=args.threads)
+    out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
+    seeds = ds.TRAIN_SEEDS[:args.train_variants or None]
+    progress = not args.no_progress
+    train_data = ds.load_variants(seeds, progress=progress)
+    val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
+    levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
+    train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
+    sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, seed=args.seed)
+    val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed)
+    run_dir = train(config, sampler, val_x, val_y, out, progress=progress)
+    print(f"run folder: {run_dir}")
+    if args.export:
+        best = torch.load(run_dir / "best.pt", weights_only=False)
+        g = UNetGenerator(ngf=args.ngf, depth=args.size.bit_length() - 1)
+        g.load_state_dict(best["g"])
+        path = weights_path(args.view) if args.export == "package" else args.export
+        meta = {"patch_size": args.size, "dilation": 2.0, "ngf": args.ngf,
+                "train_seeds": list(seeds), "validation_seeds": list(ds.VALIDATION_SEEDS),
+                "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
+                "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
+                "iterations": args.iterations, "data_version": ds.DATA_VERSION,
+                "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
+                "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+                "trained": datetime.date.today().isoformat()}
+        print(f"exported {export_weights(g, args.view, path, meta)}")
+    return 0

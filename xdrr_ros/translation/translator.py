@@ -1,0 +1,144 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Inference with the shipped translator weights (paper Eq. 3): X-ray + view + vertebra models -> per
+vertebra a 3-channel DRR-like patch (superior / middle / inferior, mm) with its patch transform.
+
+Weights live in the package (``xdrr_ros/translation/weights/translator_<view>.pt``: the generator's
+float16 state, its architecture and metadata: split, patch size, training command, date); nothing is
+fetched at run time. :class:`TranslatorWeightsError` says clearly when a file is missing or does not match
+the requested view or patch size.
+
+Deterministic by default (eval mode: no dropout; instance normalisation has no running statistics), so the
+same input gives bit-identical output. ``uncertainty_passes = K > 0`` adds K stochastic passes with only the
+dropout layers active (seeded) and returns their per-pixel standard deviation (mm) next to the
+deterministic prediction (the paper's future work; ``DrrPatch.uncertainty``).
+"""
+from __future__ import annotations
+
+import datetime
+import pathlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.patch import DEFAULT_DILATION, vertebra_patch_transform
+from .appearance import normalise_patch
+from .patches import crop_patch
+from .training import from_network
+
+WEIGHTS_DIR = pathlib.Path(__file__).resolve().parent / "weights"
+
+
+class TranslatorWeightsError(RuntimeError):
+    """Missing, unreadable or mismatched translator weights."""
+
+
+@dataclass
+class TranslatedPatch:
+    """One vertebra's translated patch: ``image`` (3, S, S) float32 mm, ``a`` (3x3 full px -> patch px),
+    ``uncertainty`` (3, S, S) SD in mm or None."""
+
+    image: np.ndarray
+    a: np.ndarray
+    uncertainty: np.ndarray | None = None
+
+
+def weights_path(view, weights_dir=None):
+    """Path of one view's weights file."""
+    return pathlib.Path(weights_dir or WEIGHTS_DIR) / f"translator_{view}.pt"
+
+
+def export_weights(generator, view, path, metadata):
+    """Write a generator as shipped weights (float16 state + architecture + metadata)."""
+    import torch
+
+    state = {k: v.detach().to(torch.float16) for k, v in generator.state_dict().items()}
+    meta = {"view": view, "exported": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            **metadata}
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"state_dict": state, "architecture": generator.config, "metadata": meta}, path)
+    return path
+
+
+def load_generator(view, size=None, weights_dir=None):
+    """(UNetGenerator in eval mode, float32, metadata) of ``view``; raises TranslatorWeightsError."""
+    import torch
+
+    from .networks import UNetGenerator
+
+    path = weights_path(view, weights_dir)
+    if not path.exists():
+        raise TranslatorWeightsError(f"no translator weights for view '{view}' at {path}; train them with "
+                                     f"`xdrr train translator --view {view} --export {path}`")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+        meta, arch = blob["metadata"], blob["architecture"]
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is the same error for the user
+        raise TranslatorWeightsError(f"cannot read translator weights {path}: {exc}") from exc
+    if meta.get("view") != view:
+        raise TranslatorWeightsError(f"{path} holds weights for view '{meta.get('view')}', not '{view}'")
+    if size is not None and int(meta.get("patch_size", -1)) != int(size):
+        raise TranslatorWeightsError(f"{path} was trained for {meta.get('patch_size')} px patches, "
+                                     f"not {size} px")
+    g = UNetGenerator(**arch)
+    g.load_state_dict({k: v.float() for k, v in blob["state_dict"].items()})
+    return g.eval(), meta
+
+
+class Translator:
+    """The per-view generators; :meth:`translate` crops and translates every vertebra of one view."""
+
+    def __init__(self, views=("pa", "lat"), size=None, weights_dir=None, threads=None):
+        import torch
+
+        if threads:
+            torch.set_num_threads(int(threads))
+        self.generators, self.metadata = {}, {}
+        for v in views:
+            self.generators[v], self.metadata[v] = load_generator(v, size, weights_dir)
+        self.size = int(self.metadata[views[0]]["patch_size"])
+        self.dilation = float(self.metadata[views[0]].get("dilation", DEFAULT_DILATION))
+
+    def crops(self, image, view, models, bone_bright=True):
+        """{label: (normalised input (S, S), A)} for the models (world poses) in one view."""
+        out = {}
+        for label, model in models.items():
+            a, _ = vertebra_patch_transform(view, model, self.size, self.dilation)
+            out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright), a)
+        return out
+
+    def run_network(self, view_name, inputs, uncertainty_passes=0, seed=0):
+        """(prediction (N, 3, S, S) mm, SD (N, 3, S, S) mm or None) for normalised inputs (N, S, S)."""
+        import torch
+
+        from .networks import set_dropout
+
+        g = self.generators[view_name]
+        x = torch.from_numpy(np.ascontiguousarray(inputs, np.float32)[:, None])
+        with torch.no_grad():
+            pred = from_network(g(x).numpy())
+            if not uncertainty_passes:
+                return pred, None
+            with torch.random.fork_rng():
+                torch.manual_seed(seed)
+                set_dropout(g, True)
+                try:
+                    samples = np.stack([from_network(g(x).numpy()) for _ in range(int(uncertainty_passes))])
+                finally:
+                    set_dropout(g, False)
+        return pred, samples.std(axis=0)
+
+    def translate(self, image, view_name, view, models, bone_bright=True, uncertainty_passes=0, seed=0):
+        """{label: TranslatedPatch} for every model (VertebraModel, world pose; at run time the initial
+        models) in ``image`` (H, W) of view ``view_name`` (its ProjectionModel ``view``), batched."""
+        if view_name not in self.generators:
+            raise TranslatorWeightsError(f"this translator has no weights for view '{view_name}' "
+                                         f"(loaded: {sorted(self.generators)})")
+        crops = self.crops(image, view, models, bone_bright)
+        if not crops:
+            return {}
+        labels = list(crops)
+        pred, sd = self.run_network(view_name, np.stack([crops[lb][0] for lb in labels]), uncertainty_passes,
+                                    seed)
+        return {lb: TranslatedPatch(pred[i], crops[lb][1], None if sd is None else sd[i])
+                for i, lb in enumerate(labels)}
