@@ -31,6 +31,7 @@
   <exec_depend>python3-skimage</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-trimesh-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- Not resolved through rosdep here (install with pip, see docs/ros_build.md): torch, moderngl, cma, mcap,
        nibabel, fast-simplification. -->
 

@@ -103,3 +103,22 @@ def test_silhouettes_match_warped_labels(variant):
             fp = ndimage.binary_closing(fp, iterations=2)
             sil = silhouette_mask(view, m.mesh_world().outer, m.mesh.faces) > 0
             assert (fp & sil).sum() / (fp | sil).sum() > 0.8, (name, lv)
+
+
+def test_shape_varied_volume_matches_the_varied_ground_truth():
+    """With anatomical shape variation the warped labels follow the varied mesh, not the CT's own shape."""
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+
+    ct = load_ct()
+    v = make_variant(seed=3, cobb_deg=20.0, levels=["T7", "T8", "T9"], shape_variation=1.5)
+    base = ct_vertebra_models(["T8"])["T8"]
+    lab = v.labels == ct.level_ids["T8"]
+    boundary = cKDTree(ct.voxel_to_world(np.argwhere(lab & ~ndimage.binary_erosion(lab))))
+    varied = boundary.query(v.models["T8"].mesh_world().outer)[0]
+    rigid = VertebraModel("T8", base.mesh, base.landmarks_local, v.transforms["T8"] @ base.pose)
+    unvaried = boundary.query(rigid.mesh_world().outer)[0]
+    assert np.median(varied) < 1.1 and np.median(varied) < 0.8 * np.median(unvaried)
+    assert np.abs(v.models["T8"].landmarks_world() - rigid.landmarks_world()).max() > 0.5

@@ -18,6 +18,8 @@ COMMANDS = {
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
+    ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),
+    ("evaluate", "target"): ("xdrr_ros.evaluation.target_comparison", "paper Table III: X-ray vs translated target"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
 }
 

@@ -1,12 +1,14 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """``xdrr demo``: the main job on the bundled default case, printing accuracy and timing, leaving pictures.
 
-The default case is a seeded scoliotic variant of the real CT (phantom). What runs today:
+The default case is a seeded scoliotic variant of the real CT (phantom) with its own vertebra shapes
+(anatomical shape variation), never used to train the translator. What runs today:
 1. simulate the biplanar PA + LAT X-rays of the case (written as PNG with the ground-truth silhouettes);
-2. targets = the ground-truth DRR patches' middle channel. The X-ray -> DRR translator is not built yet, so
-   this stage is an *oracle* stand-in and the demo says so; it becomes the translator's output when it lands;
-3. initial models = the ground truth displaced by seeded errors (±5 mm, ±10° per axis, the paper's
+2. initial models = the ground truth displaced by seeded errors (±5 mm, ±10° per axis, the paper's
    Sec. IV.A ranges), standing in for the automatic initialisation;
+3. the X-ray -> DRR translator (shipped weights) crops each vertebra's patch about its initial model in
+   both views and translates it; the middle channel is the registration target (the levels held out of the
+   translator's training are printed and marked);
 4. rigid CMA-ES registration of every complete vertebra (T1-L2) with NCC, both views (paper Eq. 4);
 5. landmark RMS before / after, status, confidence and time per vertebra; pictures and JSON in ``--out``.
 The spine model, the ROS nodes and the MCAP recording of the session come with their issues.
@@ -50,17 +52,17 @@ def run(args):
     from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
     from .geometry.pose import pose_vector_to_matrix
     from .geometry.projection import VIEW_NAMES
-    from .phantom.ground_truth import ground_truth_patches
     from .phantom.simulate_cli import overlay_picture
     from .phantom.variants import make_variant
     from .phantom.xray import hu_to_mu, simulate_biplanar
     from .registration import RegistrationConfig, VertebraRegistrar
+    from .translation.translator import Translator
 
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     timings = {}
     t0 = time.perf_counter()
-    case = make_variant(seed=args.seed, cobb_deg=args.cobb)
+    case = make_variant(seed=args.seed, cobb_deg=args.cobb, shape_variation=1.0)
     views = {n: case.views[n] for n in VIEW_NAMES}
     requested = [lv.strip() for lv in args.levels.split(",") if lv.strip()] if args.levels else list(case.models)
     unknown = [lv for lv in requested if lv not in case.models]
@@ -75,31 +77,40 @@ def run(args):
     for n, im in xrays.items():
         cv2.imwrite(str(out / f"xray_{n}.png"), np.round(im.display * 65535).astype(np.uint16))
 
-    t0 = time.perf_counter()
-    patches = ground_truth_patches(case.models, views, levels=levels, size=args.patch_size)
-    timings["targets_s"] = time.perf_counter() - t0
-    print("translator: not built yet -> targets are the ground-truth DRR patches (oracle stand-in)")
-
     starts = random_starts(len(levels), args.seed)
+    initial_models = {lv: VertebraModel(lv, case.models[lv].mesh, case.models[lv].landmarks_local,
+                                        case.models[lv].pose @ pose_vector_to_matrix(starts[k]))
+                      for k, lv in enumerate(levels)}
+    t0 = time.perf_counter()
+    translator = Translator(size=args.patch_size)
+    translated = {n: translator.translate(xrays[n].display, n, views[n], initial_models) for n in VIEW_NAMES}
+    timings["translation_s"] = time.perf_counter() - t0
+    held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
+    print(f"translator: shipped weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches; levels held out "
+          f"of its training: {', '.join(held_out)} (marked *); this case (seed {args.seed}) is not a training "
+          f"variant (training seeds {translator.metadata[VIEW_NAMES[0]]['train_seeds'][0]}-"
+          f"{translator.metadata[VIEW_NAMES[0]]['train_seeds'][-1]})")
+
     registrar = VertebraRegistrar(RegistrationConfig(seed=args.seed))
-    rows, fitted_models, initial_models, montage = [], {}, {}, ([], [], [])
+    rows, fitted_models, montage = [], {}, ([], [], [])
     t_all = time.perf_counter()
-    for k, lv in enumerate(levels):
+    for lv in levels:
         gt = case.models[lv]
         registrar.add_model(lv, gt.mesh, gt.landmarks_local)
-        pviews = [patches[lv][n].view for n in VIEW_NAMES]
-        targets = np.stack([patches[lv][n].image[1] for n in VIEW_NAMES])  # middle channel
-        initial_pose = gt.pose @ pose_vector_to_matrix(starts[k])
+        size = translator.size
+        pviews = [views[n].with_patch_transform(translated[n][lv].a, size, size) for n in VIEW_NAMES]
+        targets = np.stack([translated[n][lv].image[1] for n in VIEW_NAMES])  # middle channel
+        initial_pose = initial_models[lv].pose
         res = registrar.register(lv, pviews, targets, initial_pose)
         truth = gt.landmarks_world()
-        initial_models[lv] = VertebraModel(lv, gt.mesh, gt.landmarks_local, initial_pose)
         fitted_models[lv] = VertebraModel(lv, gt.mesh, gt.landmarks_local, res.pose)
-        row = {"level": lv, "status": res.status.name, "confidence": res.confidence,
+        row = {"level": lv, "held_out_of_training": lv in held_out, "status": res.status.name,
+               "confidence": res.confidence,
                "initial_rms_mm": landmark_rms(initial_models[lv].landmarks_world(), truth),
                "fitted_rms_mm": landmark_rms(fitted_models[lv].landmarks_world(), truth),
                "seconds": res.wall_time_s, "evaluations": res.evaluations}
         rows.append(row)
-        print(f"{lv:>4}  {row['status']:<15} conf {row['confidence']:.3f}  landmark RMS "
+        print(f"{lv:>4}{'*' if lv in held_out else ' '} {row['status']:<15} conf {row['confidence']:.3f}  RMS "
               f"{row['initial_rms_mm']:5.2f} -> {row['fitted_rms_mm']:5.2f} mm  {row['seconds']:5.2f} s  "
               f"{row['evaluations']} evals")
         r = registrar.renderer  # already holds this view set and the mesh
@@ -111,7 +122,8 @@ def run(args):
     fitted = np.array([r["fitted_rms_mm"] for r in rows])
     secs = np.array([r["seconds"] for r in rows])
     summary = {
-        "case": case.params, "levels": levels, "targets": "ground-truth DRR patches (oracle translator)",
+        "case": case.params, "levels": levels, "targets": "translator middle channel (shipped weights)",
+        "translator_held_out_levels": held_out,
         "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
         "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
         "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),

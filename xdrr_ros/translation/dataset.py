@@ -36,8 +36,8 @@ from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
 from .patches import crop_patch, endplate_homography, warp_patch
 
-TRAIN_SEEDS = tuple(range(100, 124))
-VALIDATION_SEEDS = tuple(range(200, 204))
+TRAIN_SEEDS = tuple(range(100, 116))
+VALIDATION_SEEDS = (200, 201)
 HELD_OUT_LEVELS = ("T4", "T8", "L1")
 DETECTOR_SIZE = 1024
 DATA_VERSION = "translator-data-1"
@@ -54,6 +54,14 @@ class Augmentation:
 
 
 NO_AUGMENTATION = Augmentation(0.0, (1.0, 1.0), 0.0, 0.0)
+
+
+def evaluation_seeds(seed, n):
+    """Seeds of ``n`` evaluation variants for an evaluation seed: 1000 + 100 seed + k, disjoint from the
+    training and validation seeds."""
+    if seed < 0:
+        raise ValueError("evaluation seeds are >= 0")
+    return tuple(1000 + 100 * int(seed) + k for k in range(int(n)))
 
 
 def variant_recipe(seed):
@@ -167,7 +175,7 @@ class PairSampler:
     in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
-                 appearance=AppearanceRanges(), seed=0):
+                 appearance=AppearanceRanges(), seed=0, render_threads=None):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
@@ -177,7 +185,8 @@ class PairSampler:
         if not self.items:
             raise ValueError(f"no variant holds any of the levels {levels}")
         first = self.variants[0].views[view]
-        self.renderer = MeshDRRRenderer([first.with_patch_transform(np.eye(3), self.size, self.size)])
+        self.renderer = MeshDRRRenderer([first.with_patch_transform(np.eye(3), self.size, self.size)],
+                                        backend="cpu", threads=render_threads)
         for k, d in enumerate(self.variants):
             for lv, m in d.models.items():
                 self.renderer.add_object(f"{k}/{lv}", m.mesh)

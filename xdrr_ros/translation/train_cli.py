@@ -66,7 +66,8 @@ def run(args):
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
-    sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, seed=args.seed)
+    sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, seed=args.seed,
+                             render_threads=args.threads or None)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed)
     run_dir = train(config, sampler, val_x, val_y, out, progress=progress)
     print(f"run folder: {run_dir}")

@@ -1,0 +1,78 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The shipped translator weights: loading, a held-out patch's quality, determinism, clear errors."""
+import pathlib
+import shutil
+
+import numpy as np
+import pytest
+
+from xdrr_ros.evaluation.translator_quality import patch_scores
+from xdrr_ros.translation.training import DRR_SCALE_MM
+from xdrr_ros.translation.translator import (WEIGHTS_DIR, Translator, TranslatorWeightsError, load_generator,
+                                             weights_path)
+
+FIXTURE = pathlib.Path(__file__).parent / "data" / "translator_heldout_patches.npz"
+# Middle-channel SSIM of the shipped weights on the fixture's held-out patches, measured when the weights
+# were exported (see test/data/README.md), minus a margin for float differences across machines.
+MIN_MIDDLE_SSIM = 0.90
+
+
+@pytest.fixture(scope="module")
+def translator():
+    return Translator()
+
+
+def test_shipped_weights_load_with_their_metadata(translator):
+    for view in ("pa", "lat"):
+        meta = translator.metadata[view]
+        assert meta["view"] == view and meta["patch_size"] == translator.size == 128
+        assert len(meta["held_out_levels"]) >= 3 and not set(meta["held_out_levels"]) & set(meta["train_levels"])
+        assert meta["train_seeds"] and meta["command"].startswith("xdrr train translator")
+    total = sum(weights_path(v).stat().st_size for v in ("pa", "lat"))
+    assert total <= 30 * 2 ** 20
+
+
+def test_held_out_fixture_quality(translator):
+    with np.load(FIXTURE) as z:
+        for view in ("pa", "lat"):
+            x, y = z[f"{view}_input"].astype(np.float32), z[f"{view}_target"].astype(np.float32)
+            pred, _ = translator.run_network(view, x)
+            ssim = [patch_scores(p, t, DRR_SCALE_MM)["middle"][0] for p, t in zip(pred, y)]
+            assert np.mean(ssim) > MIN_MIDDLE_SSIM, (view, ssim)
+
+
+def test_deterministic_inference_is_bit_identical(translator):
+    x = np.random.default_rng(0).normal(size=(3, 128, 128)).astype(np.float32)
+    a, _ = translator.run_network("pa", x)
+    b, _ = translator.run_network("pa", x)
+    np.testing.assert_array_equal(a, b)
+    one, _ = translator.run_network("pa", x[:1])
+    np.testing.assert_allclose(one[0], a[0], atol=1e-4)           # batching does not change the answer
+
+
+def test_uncertainty_passes_are_seeded_and_keep_the_prediction(translator):
+    x = np.random.default_rng(1).normal(size=(2, 128, 128)).astype(np.float32)
+    det, _ = translator.run_network("lat", x)
+    pred, sd = translator.run_network("lat", x, uncertainty_passes=4, seed=3)
+    _, sd2 = translator.run_network("lat", x, uncertainty_passes=4, seed=3)
+    np.testing.assert_array_equal(pred, det)
+    np.testing.assert_array_equal(sd, sd2)
+    assert sd.shape == pred.shape and (sd >= 0).all() and sd.max() > 0
+    after, _ = translator.run_network("lat", x)
+    np.testing.assert_array_equal(after, det)                    # dropout switched back off
+
+
+def test_missing_and_mismatched_weights_are_clear_errors(tmp_path):
+    with pytest.raises(TranslatorWeightsError, match="no translator weights for view 'pa'"):
+        load_generator("pa", weights_dir=tmp_path)
+    with pytest.raises(TranslatorWeightsError, match="trained for 128 px patches, not 256"):
+        load_generator("pa", size=256)
+    shutil.copy(weights_path("pa"), weights_path("lat", tmp_path))
+    with pytest.raises(TranslatorWeightsError, match="holds weights for view 'pa', not 'lat'"):
+        load_generator("lat", weights_dir=tmp_path)
+    weights_path("pa", tmp_path).write_bytes(b"not a torch file")
+    with pytest.raises(TranslatorWeightsError, match="cannot read"):
+        load_generator("pa", weights_dir=tmp_path)
+    with pytest.raises(TranslatorWeightsError, match="no weights for view 'ap'"):
+        Translator(views=("pa",)).translate(np.zeros((8, 8)), "ap", None, {})
+    assert WEIGHTS_DIR.is_dir()

@@ -1,0 +1,166 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Paper Table III: rigid registration onto the X-ray patch itself vs onto the translator's middle channel.
+
+``xdrr evaluate target --trials N --seed S --json OUT [--variants K] [--levels T4,T8,L1] [--uncertainty K]``.
+Cases: K phantom variants never used in training (:func:`xdrr_ros.translation.dataset.evaluation_seeds`),
+their standard radiographs, the levels held out of the translator's training by default. Each trial
+displaces the ground-truth model about its own frame (U[-5, 5] mm, U[-10, 10] deg per axis, seeded, the
+same starts for every metric and target); the patch is cropped about the *displaced* model, as at run time.
+Targets: ``xray`` (the z-scored X-ray patch) or ``translated`` (the translator's middle channel; with
+``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes). The model
+registered is the variant's ground-truth mesh (the paper's experiment isolates the target's effect; the
+pipeline experiment never uses it). Error: RMS 3D landmark distance; ``success_rate``: share < 2 mm;
+``ok_above_2mm``: trials reported OK although their error is >= 2 mm (must be 0).
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from .separation import METRICS, SUCCESS_MM, landmark_rms, random_starts
+
+TARGETS = ("xray", "translated")
+
+
+def uncertainty_weights(sd):
+    """Per-pixel weights from the translator's SD (V, H, W): 1 / (1 + (sd / median positive sd)^2)."""
+    sd = np.asarray(sd, float)
+    pos = sd[sd > 0]
+    ref = float(np.median(pos)) if pos.size else 1.0
+    return 1.0 / (1.0 + (sd / ref) ** 2)
+
+
+def _targets(translator, displays, views, model, uncertainty):
+    """{target: (patch views, images (V, S, S), weights or None)} for one initial model."""
+    from ..translation.appearance import normalise_patch
+    from ..translation.patches import crop_patch
+
+    size = translator.size
+    pviews, xray, trans, sd = [], [], [], []
+    for name, view in views.items():
+        out = translator.translate(displays[name], name, view, {model.label: model},
+                                   uncertainty_passes=uncertainty)[model.label]
+        pviews.append(view.with_patch_transform(out.a, size, size))
+        xray.append(normalise_patch(crop_patch(displays[name], out.a, size)))
+        trans.append(out.image[1])
+        sd.append(None if out.uncertainty is None else out.uncertainty[1])
+    weights = uncertainty_weights(np.stack(sd)) if uncertainty else None
+    return {"xray": (pviews, np.stack(xray), None), "translated": (pviews, np.stack(trans), weights)}
+
+
+def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
+                          progress=print):
+    """The Table III document (see module doc)."""
+    from ..anatomy.vertebra import VertebraModel
+    from ..geometry.pose import pose_vector_to_matrix
+    from ..registration import RegistrationConfig, VertebraRegistrar
+    from ..translation import dataset as ds
+    from ..translation.translator import Translator
+
+    translator = Translator()
+    levels = list(levels or ds.HELD_OUT_LEVELS)
+    data = ds.load_variants(ds.evaluation_seeds(seed, variants))
+    starts = random_starts(trials, seed)
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
+    per_trial = []
+    t0 = time.perf_counter()
+    for d in data:
+        displays = {n: ds.standard_display(d, n) for n in d.views}
+        for lv in [x for x in levels if x in d.models]:
+            gt = d.models[lv]
+            name = f"{d.seed}/{lv}"
+            registrar.add_model(name, gt.mesh, gt.landmarks_local)
+            truth = gt.landmarks_world()
+            for k, dv in enumerate(starts):
+                init = VertebraModel(lv, gt.mesh, gt.landmarks_local, gt.pose @ pose_vector_to_matrix(dv))
+                for target, (pviews, images, weights) in _targets(translator, displays, d.views, init,
+                                                                  uncertainty).items():
+                    for metric in metrics:
+                        res = registrar.register(name, pviews, images, init.pose, weights=weights, metric=metric,
+                                                 seed=seed * 1000 + k)
+                        per_trial.append({"variant": d.seed, "level": lv, "trial": k, "target": target,
+                                          "metric": metric, "rms_mm": landmark_rms(res.landmarks_world, truth),
+                                          "status": res.status.name, "confidence": res.confidence,
+                                          "seconds": res.wall_time_s})
+            progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: " + "  ".join(
+                f"{t}/NCC {np.mean([r['rms_mm'] for r in per_trial if r['level'] == lv and r['variant'] == d.seed and r['target'] == t and r['metric'] == 'NCC']):.2f} mm"
+                for t in TARGETS if "NCC" in metrics))
+    return _document(per_trial, levels, metrics, trials, seed, [d.seed for d in data], uncertainty,
+                     time.perf_counter() - t0)
+
+
+def _document(per_trial, levels, metrics, trials, seed, seeds, uncertainty, seconds):
+    rows = []
+    for target in TARGETS:
+        for metric in metrics:
+            for lv in levels:
+                sel = [r for r in per_trial if r["target"] == target and r["metric"] == metric and r["level"] == lv]
+                if not sel:
+                    continue
+                e = np.array([r["rms_mm"] for r in sel])
+                rows.append({"target": target, "metric": metric, "level": lv, "rms_mm": float(np.sqrt((e ** 2).mean())),
+                             "mean_mm": float(e.mean()), "success_rate": float((e < SUCCESS_MM).mean()),
+                             "trials": len(sel)})
+    sel = lambda t, m: [r for r in per_trial if r["target"] == t and r["metric"] == m]  # noqa: E731
+    return {
+        "experiment": "paper Table III: X-ray vs translated DRR target (rigid, landmark RMS)",
+        "variant_seeds": seeds, "levels": levels, "metrics": list(metrics), "trials": trials, "seed": seed,
+        "uncertainty_passes": uncertainty, "success_threshold_mm": SUCCESS_MM, "rows": rows,
+        "mean_rms_mm": {t: {m: float(np.mean([r["rms_mm"] for r in sel(t, m)])) for m in metrics} for t in TARGETS},
+        "success_rate": {t: {m: float(np.mean([r["rms_mm"] < SUCCESS_MM for r in sel(t, m)])) for m in metrics}
+                         for t in TARGETS},
+        "ok_above_2mm": {t: {m: int(sum(r["status"] == "OK" and r["rms_mm"] >= SUCCESS_MM for r in sel(t, m)))
+                             for m in metrics} for t in TARGETS},
+        "wall_seconds": seconds, "per_trial": per_trial,
+    }
+
+
+def box_plot(doc, path):
+    """Box plot of the per-trial landmark RMS per metric, one panel per target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(TARGETS), figsize=(11, 3.8))
+    for ax, target in zip(axes, TARGETS):
+        data = [[r["rms_mm"] for r in doc["per_trial"] if r["target"] == target and r["metric"] == m]
+                for m in doc["metrics"]]
+        ax.boxplot(data, tick_labels=doc["metrics"])
+        ax.axhline(SUCCESS_MM, color="r", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_title(f"target: {target}")
+        ax.set_ylabel("landmark RMS (mm)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def add_arguments(parser):
+    parser.add_argument("--trials", type=int, default=10, help="random starts per level (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed: variants and starts (default 0)")
+    parser.add_argument("--variants", type=int, default=2, help="held-out phantom variants (default 2)")
+    parser.add_argument("--levels", default="", help="comma-separated levels (default: the held-out levels)")
+    parser.add_argument("--metrics", default=",".join(METRICS), help="comma-separated metrics")
+    parser.add_argument("--uncertainty", type=int, default=0,
+                        help="dropout passes for uncertainty weights on the translated target (default 0: none)")
+    parser.add_argument("--json", required=True, help="output JSON path (a box plot is written beside it)")
+
+
+def run(args):
+    metrics = [m.strip().upper() for m in args.metrics.split(",") if m.strip()]
+    bad = [m for m in metrics if m not in METRICS]
+    if bad or args.trials < 1 or args.variants < 1 or args.uncertainty < 0:
+        raise SystemExit(f"xdrr evaluate target: invalid arguments (metrics {bad}, trials >= 1, variants >= 1)")
+    levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] or None
+    out = pathlib.Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty)
+    out.write_text(json.dumps(doc, indent=1))
+    box_plot(doc, out.with_suffix(".boxplot.png"))
+    print(json.dumps({"mean_rms_mm": doc["mean_rms_mm"], "success_rate": doc["success_rate"],
+                      "ok_above_2mm": doc["ok_above_2mm"]}, indent=1))
+    return 0
