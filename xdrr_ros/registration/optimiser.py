@@ -6,8 +6,9 @@ candidates in both views in one batched renderer call, scores them with the per-
 the negated Eq. 4 cost. Parameters are in natural units (mm, degrees, scale, SD) with per-parameter initial
 standard deviations (``CMA_stds``) and box bounds from the experiment (translations +-(5 + margin) mm,
 rotations +-(10 + margin) deg; pycma's BoundTransform). Stop when the parameters have stabilised: every
-coordinate's current CMA standard deviation below its tolerance (tolx-like on the scaled parameters), or at
-the evaluation cap (then the result is at most LOW_CONFIDENCE).
+coordinate's current CMA standard deviation below its tolerance (pycma's ``termination_callback``), or at
+the evaluation cap (``maxfevals``; then the result is at most LOW_CONFIDENCE); the best point is pycma's
+``es.result``. Only pycma's own warnings are silenced.
 
 Coarse-to-fine (``stages``): each stage names the mesh ('coarse': a decimated twin added by
 :func:`add_registration_object`, 'full': the object itself) and an image downsampling factor (the target is
@@ -106,6 +107,8 @@ def add_registration_object(renderer, name, mesh, modes=None, coarse_faces=1500)
 
 @dataclass
 class _Run:
+    """One CMA-ES run: best point and value, counts, per-iteration best (minimised -cost), pycma's stop."""
+
     best_x: np.ndarray
     best_f: float
     evaluations: int = 0
@@ -113,10 +116,72 @@ class _Run:
     converged: bool = False
     stop_reason: str = ""
     history: list = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Stage:
+    """One planned CMA-ES run: the renderer object, the image downsampling, step sizes and tolerances, the
+    seed, the share of the evaluations left it may use (``left // budget_divisor``, at least one population)
+    and the coordinates it optimises (``free``; None: all)."""
+
+    obj: str
+    downsample: int
+    sigma: np.ndarray
+    tol: np.ndarray
+    seed: int
+    budget_divisor: int = 1
+    free: np.ndarray | None = None
+
+
+@dataclass
+class _Accumulator:
+    """Bookkeeping over the runs of one registration: current point, totals, history and stage log."""
+
+    x: np.ndarray
+    best_f: float = np.inf
+    evaluations: int = 0
+    iterations: int = 0
+    converged: bool = False
+    stop_reason: str = ""
+    history: list = field(default_factory=list)
     history_best: list = field(default_factory=list)
+    stages: list = field(default_factory=list)
+
+    def add(self, run, only_if_better=False, suffix=""):
+        """Count ``run``; take its point and stop state (always, or ``only_if_better``)."""
+        self.evaluations += run.evaluations
+        self.iterations += run.iterations
+        self.history += run.history
+        best = self.history_best[-1] if self.history_best else np.inf
+        self.history_best += list(np.minimum.accumulate([best] + run.history)[1:])
+        if not only_if_better or run.best_f < self.best_f:
+            self.x, self.best_f = run.best_x, run.best_f
+            self.converged, self.stop_reason = run.converged, run.stop_reason + suffix
 
 
-def _cma_run(cost, param, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=None):
+def _cma_options(popsize, stds, lower, upper, tol, max_evals, seed):
+    """pycma options: our bounds and step sizes; stop when every CMA std is below ``tol``
+    (termination_callback) or before a population would pass ``max_evals`` (at least one population)."""
+    return {
+        "popsize": int(popsize), "CMA_stds": list(stds), "bounds": [list(lower), list(upper)],
+        "seed": int(seed) % (2 ** 31 - 2) + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
+        "tolx": 1e-12, "tolfun": 1e-12, "tolfunhist": 1e-12, "tolstagnation": 10 ** 6,
+        "maxfevals": max(int(popsize), int(max_evals) // int(popsize) * int(popsize)) - 1,  # pycma: countevals > it
+        "CMA_elitist": False,
+        "termination_callback": lambda es: bool(np.all(np.asarray(es.stds) < tol)),
+    }
+
+
+def _stop_reason(stop):
+    """(converged, reason) from pycma's stop dictionary."""
+    if "callback" in stop:
+        return True, "parameters stabilised"
+    if "maxfevals" in stop:
+        return False, "evaluation cap"
+    return True, ", ".join(stop)
+
+
+def _cma_run(cost, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=None):
     """One CMA-ES run over the coordinates ``free`` (bool mask; others fixed at x0) -> _Run (full vectors)."""
     x_full = np.asarray(x0, dtype=float).copy()
     if free is not None and not np.all(free):
@@ -127,49 +192,181 @@ def _cma_run(cost, param, x0, stds, lower, upper, tol, popsize, max_evals, seed,
             full[:, free] = xs
             return cost(full)
 
-        run = _cma_run(sub_cost, param, x_full[free], stds[free], lower[free], upper[free], tol[free], popsize,
+        run = _cma_run(sub_cost, x_full[free], stds[free], lower[free], upper[free], tol[free], popsize,
                        max_evals, seed)
-        best = x_full.copy()
-        best[free] = run.best_x
-        run.best_x = best
+        run.best_x, best = x_full, run.best_x
+        run.best_x[free] = best
         return run
     import cma
 
-    opts = {
-        "popsize": int(popsize), "CMA_stds": list(stds), "bounds": [list(lower), list(upper)],
-        "seed": int(seed) % (2 ** 31 - 2) + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
-        "tolx": 1e-12, "tolfun": 1e-12, "tolfunhist": 1e-12, "tolstagnation": 10 ** 6,
-        "maxfevals": int(max_evals), "CMA_elitist": False,
-    }
-    x0 = np.clip(np.asarray(x0, dtype=float), lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
+    x0 = np.clip(x_full, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
+    run = _Run(x0.copy(), np.inf)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        es = cma.CMAEvolutionStrategy(list(x0), 1.0, opts)
-        run = _Run(x0.copy(), np.inf)
+        warnings.filterwarnings("ignore", module=r"cma(\.|$)")
+        es = cma.CMAEvolutionStrategy(list(x0), 1.0, _cma_options(popsize, stds, lower, upper, tol, max_evals,
+                                                                   seed))
         while True:
             xs = np.asarray(es.ask())
             f = -cost(xs)
             f = np.where(np.isfinite(f), f, np.inf)
             es.tell(list(xs), list(f))
-            run.evaluations += len(xs)
-            run.iterations += 1
-            i = int(np.argmin(f))
-            if f[i] < run.best_f:
-                run.best_f, run.best_x = float(f[i]), xs[i].copy()
-            run.history.append(float(f[i]))
-            run.history_best.append(run.best_f)
-            if np.all(np.asarray(es.stds) < tol):
-                run.converged, run.stop_reason = True, "parameters stabilised"
-                break
-            if run.evaluations + popsize > max_evals:
-                run.stop_reason = "evaluation cap"
-                break
+            run.history.append(float(f.min()))
             stop = es.stop()
             if stop:
-                run.stop_reason = ", ".join(stop)
-                run.converged = "maxfevals" not in stop
                 break
+    run.evaluations, run.iterations = int(es.result.evaluations), int(es.result.iterations)
+    if np.isfinite(es.result.fbest):
+        run.best_x, run.best_f = np.asarray(es.result.xbest, dtype=float), float(es.result.fbest)
+    run.converged, run.stop_reason = _stop_reason(stop)
     return run
+
+
+def _check_inputs(views, targets):
+    """None, or why ``targets`` (V, H, W) cannot be registered through ``views``."""
+    if targets.ndim != 3 or targets.shape[0] != len(views):
+        return f"targets {targets.shape} do not match {len(views)} views"
+    if any((v.height, v.width) != targets.shape[1:] for v in views):
+        return "target size differs from the view size"
+    for i, t in enumerate(targets):
+        if not np.all(np.isfinite(t)):
+            return f"target of view {i} has non-finite pixels"
+        if float(t.std()) <= 1e-6 * (1.0 + float(np.abs(t).max())):
+            return f"target of view {i} is blank (constant image)"
+    return None
+
+
+def _unprojected_view(renderer, name, views, pose, n_modes):
+    """Index of a view the model does not project into at ``pose``, else None."""
+    renderer.set_views(views)
+    coeffs = np.zeros((1, n_modes)) if n_modes else None
+    images = renderer.render(name, pose[None], coeffs)[0]
+    return next((i for i, img in enumerate(images) if not np.any(np.abs(img) > 1e-6)), None)
+
+
+@dataclass(frozen=True)
+class _Search:
+    """The search space of one registration: layout, start, bounds, step sizes and tolerances (dv units)."""
+
+    param: Parametrisation
+    bound: np.ndarray
+    stds: np.ndarray
+    tol: np.ndarray
+
+    @classmethod
+    def of(cls, cfg, n_modes):
+        param = Parametrisation(cfg.mode, n_modes)
+        return cls(param,
+                   param.per_kind(cfg.translation_range_mm + cfg.margin_mm, cfg.rotation_range_deg + cfg.margin_deg,
+                                  cfg.scale_bound, cfg.shape_bound_sd),
+                   param.per_kind(cfg.sigma_translation_mm, cfg.sigma_rotation_deg, cfg.sigma_scale,
+                                  cfg.sigma_shape_sd),
+                   param.per_kind(cfg.tol_translation_mm, cfg.tol_rotation_deg, cfg.tol_scale, cfg.tol_shape_sd))
+
+    @property
+    def x0(self):
+        return self.param.identity()
+
+    @property
+    def lower(self):
+        return self.x0 - self.bound
+
+    @property
+    def upper(self):
+        return self.x0 + self.bound
+
+    def at_bound(self, x, fraction):
+        """Names of the parameters within ``fraction`` of their bound."""
+        near = np.abs(x - self.x0) >= (1.0 - fraction) * self.bound
+        return [n for n, b in zip(self.param.names, near) if b]
+
+
+def _stage_plans(cfg, name, object_names, search):
+    """The CMA-ES runs of ``cfg.stages`` in order (non-rigid with ``pose_first``: a pose-only run first)."""
+    plans, n = [], len(cfg.stages)
+    for li, (mesh_kind, f) in enumerate(cfg.stages):
+        coarse = name + COARSE_SUFFIX
+        obj = coarse if mesh_kind == "coarse" and coarse in object_names else name
+        sig = search.stds * (1.0 if li == 0 else cfg.refine_sigma)
+        last = li == n - 1
+        if li == 0 and search.param.k and cfg.pose_first:
+            # non-rigid: the pose (t, r, s) on the mean shape first, then everything with the pose's step
+            # sizes reduced to refine_pose_sigma
+            free = np.arange(search.param.size) < 7
+            plans.append(_Stage(obj, int(f), sig, search.tol * cfg.coarse_tol_factor, cfg.seed + 31, 3, free))
+            sig = np.where(free, sig * cfg.refine_pose_sigma, sig)
+        # a stage before the last keeps at least half of what is left for the finer ones
+        plans.append(_Stage(obj, int(f), sig, search.tol * (1.0 if last else cfg.coarse_tol_factor),
+                            cfg.seed + 7919 * li, 1 if last else 2))
+    return plans
+
+
+def _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, metric):
+    """The Eq. 4 cost of ``stage`` (renderer views set to the stage's resolution)."""
+    f = stage.downsample
+    renderer.set_views(downsampled_views(views, f))
+    w = None if weights is None else _block_average(np.asarray(weights, np.float32), f)
+    return RegistrationCost(renderer, stage.obj, _block_average(targets, f), initial_pose, search.param, metric, w)
+
+
+def _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose):
+    """Run the plans in order -> (accumulator, the last stage's cost)."""
+    acc, costs = _Accumulator(search.x0), {}
+    for stage in plans:
+        t_stage = time.perf_counter()
+        key = (stage.obj, stage.downsample)
+        if key not in costs:
+            costs[key] = _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, cfg.metric)
+        left = cfg.max_evaluations - acc.evaluations
+        budget = left if stage.budget_divisor == 1 else max(cfg.popsize, left // stage.budget_divisor)
+        run = _cma_run(costs[key], acc.x, stage.sigma, search.lower, search.upper, stage.tol, cfg.popsize, budget,
+                       stage.seed, stage.free)
+        acc.add(run)
+        acc.stages.append({"object": stage.obj, "downsample": stage.downsample,
+                           "parameters": "all" if stage.free is None else "pose",
+                           "evaluations": run.evaluations, "iterations": run.iterations,
+                           "stop_reason": run.stop_reason, "seconds": time.perf_counter() - t_stage})
+    return acc, costs[key]
+
+
+def _restart(acc, cost, confidence_metric, cfg, search):
+    """Extra runs at the last stage while the confidence stays below ``cfg.low_confidence`` (kept if better)."""
+    for ri in range(cfg.restarts):
+        conf = confidence_from_ncc(confidence_metric.score_views(cost.render(acc.x[None]))[0])
+        if conf >= cfg.low_confidence or acc.evaluations + cfg.popsize > cfg.max_evaluations:
+            return
+        x_start = search.x0 if cfg.restart_from == "initial" else acc.x
+        run = _cma_run(cost, x_start, search.stds * cfg.restart_sigma, search.lower, search.upper, search.tol,
+                       cfg.popsize, cfg.max_evaluations - acc.evaluations, cfg.seed + 104729 * (ri + 1))
+        acc.add(run, only_if_better=True, suffix=" (restart)")
+
+
+def _fitted_landmarks(pose, u, shape_model, landmarks_local):
+    """World landmarks (4, 3) of the fit: the shape model's at ``u``, else the rigid model's, else None."""
+    if shape_model is not None:
+        return apply_transform(pose, shape_model.landmarks(u if len(u) else None))
+    return None if landmarks_local is None else apply_transform(pose, np.asarray(landmarks_local, dtype=float))
+
+
+def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model, landmarks_local, t_start):
+    """The :class:`RegistrationResult` of the accumulated runs (fit scored on the last stage's cost)."""
+    x, param = acc.x, search.param
+    images = cost.render(x[None])
+    sim = cost.scores_of_images(images)[0]
+    ncc_v = confidence_metric.score_views(images)[0]
+    conf = confidence_from_ncc(ncc_v)
+    status, message = classify(conf, acc.converged, search.at_bound(x, cfg.bound_fraction), cfg.low_confidence,
+                               cfg.failed_confidence)
+    pose = param.poses(initial_pose, x[None])[0]
+    u = param.shape_coefficients(x[None])
+    u = np.zeros(0) if u is None else u[0]
+    return RegistrationResult(
+        status=status, message=message, pose=pose, initial_pose=initial_pose.copy(), parameters=x,
+        parameter_names=param.names, shape_coefficients=u, scale=float(x[6]) if param.has_scale else 1.0,
+        metric=cfg.metric, similarity_per_view=sim, cost=float(sim.sum()), confidence=conf, ncc_per_view=ncc_v,
+        converged=acc.converged, stop_reason=acc.stop_reason, evaluations=acc.evaluations,
+        iterations=acc.iterations, wall_time_s=time.perf_counter() - t_start, history=acc.history,
+        history_best=acc.history_best, landmarks_world=_fitted_landmarks(pose, u, shape_model, landmarks_local),
+        stages=acc.stages)
 
 
 def register(renderer, name, views, targets, initial_pose, config=None, *, weights=None, shape_model=None,
@@ -183,144 +380,42 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     carries (needed for 'nonrigid'; its first ``n_modes`` are optimised, fitted landmarks follow the shape).
     ``landmarks_local`` (4, 3): landmarks of a rigid model (ignored when ``shape_model`` is given).
     The renderer's views are restored to ``views`` on return. Returns a :class:`RegistrationResult`.
+
+    Errors: unusable input (targets, a model outside the views, a non-rigid call without a shape model,
+    geometry behind the source) gives a FAILED result with the reason; a wrong configuration or an unknown
+    object name raises.
     """
     cfg = config or RegistrationConfig()
     t_start = time.perf_counter()
     initial_pose = np.asarray(initial_pose, dtype=float)
     targets = np.asarray(targets, dtype=np.float32)
     views = list(views)
-    if targets.ndim == 2:
-        targets = targets[None]
-    if targets.ndim != 3 or targets.shape[0] != len(views):
-        return RegistrationResult.failed(initial_pose, f"targets {targets.shape} do not match {len(views)} views")
-    if any((v.height, v.width) != targets.shape[1:] for v in views):
-        return RegistrationResult.failed(initial_pose, "target size differs from the view size")
-    for i, t in enumerate(targets):
-        if not np.all(np.isfinite(t)):
-            return RegistrationResult.failed(initial_pose, f"target of view {i} has non-finite pixels")
-        if float(t.std()) <= 1e-6 * (1.0 + float(np.abs(t).max())):
-            return RegistrationResult.failed(initial_pose, f"target of view {i} is blank (constant image)")
-    n_modes = 0
-    if cfg.mode == "nonrigid":
-        if shape_model is None:
-            raise ValueError("non-rigid registration needs shape_model")
-        n_modes = shape_model.n_modes
-    param = Parametrisation(cfg.mode, n_modes)
+    targets = targets[None] if targets.ndim == 2 else targets
+    problem = _check_inputs(views, targets)
+    if cfg.mode == "nonrigid" and shape_model is None:
+        problem = "non-rigid registration needs a shape model"
+    if problem:
+        return RegistrationResult.failed(initial_pose, problem)
+    search = _Search.of(cfg, shape_model.n_modes if cfg.mode == "nonrigid" else 0)
     if cfg.max_evaluations is None:
-        cfg = replace(cfg, max_evaluations=250 * param.size)
-    x_id = param.identity()
-    bound = param.per_kind(cfg.translation_range_mm + cfg.margin_mm, cfg.rotation_range_deg + cfg.margin_deg,
-                           cfg.scale_bound, cfg.shape_bound_sd)
-    lower, upper = x_id - bound, x_id + bound
-    stds = param.per_kind(cfg.sigma_translation_mm, cfg.sigma_rotation_deg, cfg.sigma_scale, cfg.sigma_shape_sd)
-    tol = param.per_kind(cfg.tol_translation_mm, cfg.tol_rotation_deg, cfg.tol_scale, cfg.tol_shape_sd)
-
+        cfg = replace(cfg, max_evaluations=250 * search.param.size)
     try:
-        # the model must project into every view at the initial pose
-        renderer.set_views(views)
-        init_img = (renderer.render(name, initial_pose[None], np.zeros((1, n_modes))) if n_modes
-                    else renderer.render(name, initial_pose[None]))[0]
-        for i, img in enumerate(init_img):
-            if not np.any(np.abs(img) > 1e-6):
-                return RegistrationResult.failed(initial_pose, f"the model does not project into view {i}")
-
-        x, best_f = x_id.copy(), np.inf
-        evals = iters = 0
-        history, history_best, converged, stop_reason = [], [], False, ""
-        cost_fine = None
-        stage_log = []
-        n_levels = len(cfg.stages)
-        have = set(renderer.object_names)
-        for li, (mesh_kind, f) in enumerate(cfg.stages):
-            obj = name + COARSE_SUFFIX if mesh_kind == "coarse" and name + COARSE_SUFFIX in have else name
-            level_views = downsampled_views(views, int(f))
-            renderer.set_views(level_views)
-            cost = RegistrationCost(renderer, obj, _block_average(targets, int(f)), initial_pose, param,
-                                    cfg.metric, None if weights is None else
-                                    _block_average(np.asarray(weights, np.float32), int(f)))
-            sig = stds * (1.0 if li == 0 else cfg.refine_sigma)
-            level_tol = tol * (cfg.coarse_tol_factor if li < n_levels - 1 else 1.0)
-            if li == 0 and param.k and cfg.pose_first:
-                # non-rigid: the pose (t, r, s) on the mean shape first, then everything with the pose's step
-                # sizes reduced to refine_pose_sigma
-                t_stage = time.perf_counter()
-                free = np.arange(param.size) < 7
-                run = _cma_run(cost, param, x, sig, lower, upper, tol * cfg.coarse_tol_factor, cfg.popsize,
-                               max(cfg.popsize, (cfg.max_evaluations - evals) // 3), cfg.seed + 31, free)
-                evals += run.evaluations
-                iters += run.iterations
-                history += run.history
-                history_best += list(np.minimum.accumulate(run.history))
-                x, best_f = run.best_x, run.best_f
-                stage_log.append({"object": obj, "downsample": int(f), "parameters": "pose",
-                                  "evaluations": run.evaluations, "iterations": run.iterations,
-                                  "stop_reason": run.stop_reason, "seconds": time.perf_counter() - t_stage})
-                sig = np.where(free, sig * cfg.refine_pose_sigma, sig)
-            budget = cfg.max_evaluations - evals
-            t_stage = time.perf_counter()
-            if li < n_levels - 1:  # keep at least half of what is left for the finer levels
-                budget = max(cfg.popsize, budget // 2)
-            run = _cma_run(cost, param, x, sig, lower, upper, level_tol, cfg.popsize, budget, cfg.seed + 7919 * li)
-            evals += run.evaluations
-            iters += run.iterations
-            history += run.history
-            x, best_f = run.best_x, run.best_f
-            stage_log.append({"object": obj, "downsample": int(f), "parameters": "all",
-                              "evaluations": run.evaluations, "iterations": run.iterations,
-                              "stop_reason": run.stop_reason, "seconds": time.perf_counter() - t_stage})
-            history_best += list(np.minimum.accumulate(run.history))
-            converged, stop_reason = run.converged, run.stop_reason
-            cost_fine = cost
+        missing = _unprojected_view(renderer, name, views, initial_pose, search.param.k)
+        if missing is not None:
+            return RegistrationResult.failed(initial_pose, f"the model does not project into view {missing}")
+        plans = _stage_plans(cfg, name, set(renderer.object_names), search)
+        acc, cost = _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose)
         # confidence = NCC of the fit against the last stage's targets (at that stage's resolution)
-        confidence_metric = make_metric("NCC", cost_fine.targets)
-        # restarts at the finest level while the fit looks doubtful
-        for ri in range(cfg.restarts):
-            conf = confidence_from_ncc(confidence_metric.score_views(cost_fine.render(x[None]))[0])
-            if conf >= cfg.low_confidence or evals + cfg.popsize > cfg.max_evaluations:
-                break
-            x_start = x_id if cfg.restart_from == "initial" else x
-            run = _cma_run(cost_fine, param, x_start, stds * cfg.restart_sigma, lower, upper, tol, cfg.popsize,
-                           cfg.max_evaluations - evals, cfg.seed + 104729 * (ri + 1))
-            evals += run.evaluations
-            iters += run.iterations
-            history += run.history
-            history_best += list(np.minimum(np.minimum.accumulate(run.history), best_f))
-            if run.best_f < best_f:
-                x, best_f = run.best_x, run.best_f
-                converged, stop_reason = run.converged, run.stop_reason + " (restart)"
-
-        images = cost_fine.render(x[None])
-        sim = cost_fine.scores_of_images(images)[0]
-        ncc_v = confidence_metric.score_views(images)[0]
+        confidence_metric = make_metric("NCC", cost.targets)
+        _restart(acc, cost, confidence_metric, cfg, search)
+        return _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model, landmarks_local,
+                       t_start)
     except GeometryBehindSourceError as exc:  # a failed fit, not a crash of the caller
         return RegistrationResult.failed(initial_pose, f"renderer refused a candidate: {exc}",
                                          wall_time_s=time.perf_counter() - t_start)
     finally:
         renderer.set_views(views)
-    conf = confidence_from_ncc(ncc_v)
-    near = np.abs(x - x_id) >= (1.0 - cfg.bound_fraction) * bound
-    at_bound = [n for n, b in zip(param.names, near) if b]
-    status, message = classify(conf, converged, at_bound, cfg.low_confidence, cfg.failed_confidence)
-    pose = param.poses(initial_pose, x[None])[0]
-    u = param.shape_coefficients(x[None])
-    u = np.zeros(0) if u is None else u[0]
-    if shape_model is not None:
-        lm_local = shape_model.landmarks(u if len(u) else None)
-    else:
-        lm_local = None if landmarks_local is None else np.asarray(landmarks_local, dtype=float)
-    return RegistrationResult(
-        status=status, message=message, pose=pose, initial_pose=initial_pose.copy(), parameters=x,
-        parameter_names=param.names, shape_coefficients=u, scale=float(x[6]) if param.has_scale else 1.0,
-        metric=cfg.metric, similarity_per_view=sim, cost=float(sim.sum()), confidence=conf, ncc_per_view=ncc_v,
-        converged=converged, stop_reason=stop_reason, evaluations=evals, iterations=iters,
-        wall_time_s=time.perf_counter() - t_start, history=history, history_best=history_best,
-        landmarks_world=None if lm_local is None else apply_transform(pose, lm_local), stages=stage_log)
-
-
-def with_overrides(config, **kw):
-    """A copy of ``config`` with some fields replaced (None values ignored)."""
-    return replace(config, **{k: v for k, v in kw.items() if v is not None})
 
 
 __all__ = ["RegistrationConfig", "RegistrationStatus", "register", "add_registration_object", "downsampled_views",
-           "with_overrides", "COARSE_SUFFIX"]
+           "COARSE_SUFFIX"]

@@ -25,13 +25,6 @@ class VertebraRegistrar:
         self._renderer = renderer
         self._models = {}
 
-    def _ensure_renderer(self, views):
-        if self._renderer is None:
-            from ..drr.renderer import MeshDRRRenderer
-
-            self._renderer = MeshDRRRenderer(list(views))
-        return self._renderer
-
     @property
     def renderer(self):
         """The renderer holding the models (None before the first :meth:`add_model`); after a
@@ -43,27 +36,25 @@ class VertebraRegistrar:
         """Labels of the models added."""
         return tuple(self._models)
 
-    def add_model(self, label, mesh, landmarks_local, shape_model=None, views=None):
+    def add_model(self, label, mesh, landmarks_local, shape_model=None):
         """Add (or replace) the model of ``label``: its :class:`TwoLayerMesh` in the local frame, its
-        landmarks (4, 3) and optionally its :class:`ShapeModel` (needed for non-rigid). ``views``: any valid
-        views to create the renderer with when this is the first model (else a dummy view is used)."""
-        if views is None and self._renderer is None:
-            from ..geometry.projection import ProjectionModel
+        landmarks (4, 3) and optionally its :class:`ShapeModel` (needed for non-rigid)."""
+        if self._renderer is None:
+            from ..drr.renderer import MeshDRRRenderer
 
-            views = [ProjectionModel(np.hstack([np.eye(3), [[0.0], [0.0], [1000.0]]]), 8, 8)]
-        r = self._ensure_renderer(views)
+            self._renderer = MeshDRRRenderer()
         modes = None if shape_model is None else shape_model.modes
-        add_registration_object(r, label, mesh, modes=modes, coarse_faces=self.config.coarse_faces)
+        add_registration_object(self._renderer, label, mesh, modes=modes, coarse_faces=self.config.coarse_faces)
         self._models[label] = (np.asarray(landmarks_local, dtype=float), shape_model)
 
     def register(self, label, views, targets, initial_pose, weights=None, **overrides):
         """Register ``label`` onto ``targets`` (V, H, W) seen through the patch ``views``; ``overrides`` replace
-        :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``)."""
+        :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``).
+        A level without a model is SKIPPED; otherwise :func:`register` decides (FAILED on unusable input,
+        e.g. non-rigid without a shape model)."""
         if label not in self._models:
             return RegistrationResult.skipped(initial_pose, f"no model for {label}")
         landmarks, shape_model = self._models[label]
-        cfg = replace(self.config, **overrides) if overrides else self.config
-        if cfg.mode == "nonrigid" and shape_model is None:
-            return RegistrationResult.skipped(initial_pose, f"{label}: non-rigid needs a shape model")
+        cfg = replace(self.config, **overrides)
         return register(self._renderer, label, views, targets, initial_pose, cfg, weights=weights,
                         shape_model=shape_model if cfg.mode == "nonrigid" else None, landmarks_local=landmarks)

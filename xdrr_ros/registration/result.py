@@ -11,10 +11,11 @@ This mapping is NOT calibrated against registration error: trusted systems calib
 measured errors (uncertainty does not map linearly to error), so fit a calibration (e.g. isotonic, confidence
 -> P(landmark RMS < 2 mm)) on the phantom experiments before relying on it clinically.
 
-Status rules (:func:`classify`): a blank / non-finite target or a model that does not project into a view ->
-FAILED before optimisation; confidence < ``failed_confidence`` -> FAILED; confidence < ``low_confidence``,
-the evaluation cap reached before the parameters stabilised, or a parameter ending on its bound ->
-LOW_CONFIDENCE; otherwise OK. SKIPPED is set by the caller (e.g. no target patch for this vertebra).
+Status rules (:func:`classify`): a blank / non-finite target, a model that does not project into a view or
+a non-rigid call without a shape model -> FAILED before optimisation; confidence < ``failed_confidence`` ->
+FAILED; confidence < ``low_confidence``, the evaluation cap reached before the parameters stabilised, or a
+parameter ending on its bound -> LOW_CONFIDENCE; otherwise OK, with an empty message (as the message
+definition says). SKIPPED is set by the caller (e.g. no target patch for this vertebra).
 """
 from __future__ import annotations
 
@@ -120,4 +121,4 @@ def classify(confidence, converged, at_bound, low_confidence=0.9, failed_confide
         problems.append("parameter(s) at the search bound: " + ", ".join(at_bound))
     if problems:
         return RegistrationStatus.LOW_CONFIDENCE, "; ".join(problems)
-    return RegistrationStatus.OK, "converged"
+    return RegistrationStatus.OK, ""
