@@ -1,10 +1,31 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""ament_python package xdrr_ros (colcon build in a ROS 2 workspace, or `pip install -e .` into the venv)."""
+"""ament_python package xdrr_ros (colcon build in a ROS 2 workspace, or `pip install -e .` into the venv).
+
+The C rasteriser ``xdrr_ros/drr/raster.c`` is built here as the extension ``xdrr_ros.drr._raster`` (plain C,
+loaded with ctypes). It is optional: without a C compiler the install goes on and the renderer warns and
+falls back to EGL on llvmpipe.
+"""
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "xdrr_ros"
+
+
+def _cpu_has_avx2():
+    """Whether this (the building) machine has AVX2 + FMA: the 4-wide pixel loop runs ~1.8x faster with them."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            flags = next((line.split(":", 1)[1].split() for line in fh if line.startswith("flags")), [])
+    except OSError:
+        return False
+    return {"avx2", "fma"} <= set(flags)
+
+
+RASTER = Extension(
+    f"{PACKAGE}.drr._raster", sources=[f"{PACKAGE}/drr/raster.c"], depends=[f"{PACKAGE}/drr/raster.h"],
+    extra_compile_args=["-O3", "-fno-math-errno"] + (["-mavx2", "-mfma"] if _cpu_has_avx2() else []),
+    libraries=["m"], optional=True)
 
 # One console script per ROS node: name -> module with main().
 NODES = {
@@ -15,7 +36,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={"xdrr_ros.drr": ["raster.c"]},
+    ext_modules=[RASTER],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

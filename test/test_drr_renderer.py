@@ -221,22 +221,66 @@ def test_pixel_centres_exactly_on_shared_edges_count_once(backend):
     np.testing.assert_allclose(img[inside], want[inside], rtol=0, atol=2e-3)
 
 
-def test_choose_backend_prefers_hardware_gl_then_cpu(monkeypatch):
+def test_choose_backend_prefers_hardware_gl_then_cpu(monkeypatch, caplog):
     from xdrr_ros.drr import gl_context, renderer
 
     monkeypatch.setenv("XDRR_DRR_BACKEND", "GL")
     assert renderer.choose_backend() == "gl"
     monkeypatch.delenv("XDRR_DRR_BACKEND")
     monkeypatch.setattr(cpu_raster, "available", lambda: True)
-    monkeypatch.setattr(gl_context, "renderer_name", lambda: "NVIDIA H100/PCIe/SSE2")
+    monkeypatch.setattr(gl_context, "hardware_gpu", lambda: True)
     assert renderer.choose_backend() == "gl"
-    monkeypatch.setattr(gl_context, "renderer_name", lambda: "llvmpipe (LLVM 15.0.6, 256 bits)")
+    monkeypatch.setattr(gl_context, "hardware_gpu", lambda: False)
     assert renderer.choose_backend() == "cpu"
     monkeypatch.setattr(cpu_raster, "available", lambda: False)
-    assert renderer.choose_backend() == "gl"
+    with caplog.at_level("WARNING"):
+        assert renderer.choose_backend() == "gl"
+    assert "llvmpipe" in caplog.text                    # the fallback is loud
 
     def no_egl():
         raise RuntimeError("no EGL display")
 
-    monkeypatch.setattr(gl_context, "renderer_name", no_egl)
+    monkeypatch.setattr(gl_context, "hardware_gpu", no_egl)
     assert renderer.choose_backend() == "cpu"
+
+
+def test_auto_probe_creates_no_gl_context_when_it_picks_cpu(monkeypatch):
+    from xdrr_ros.drr import gl_context, renderer
+
+    monkeypatch.delenv("XDRR_DRR_BACKEND", raising=False)
+    monkeypatch.setattr(cpu_raster, "available", lambda: True)
+
+    def no_context():
+        raise AssertionError("the probe created an EGL context")
+
+    monkeypatch.setattr(gl_context, "shared_context", no_context)
+    assert renderer.choose_backend() in ("gl", "cpu")   # "gl" only where EGL lists a hardware GPU
+    assert isinstance(gl_context.hardware_gpu(), bool)
+
+
+def test_renderer_before_any_view(backend):
+    r = MeshDRRRenderer(backend=backend)
+    r.add_object("s", sphere_mesh(5.0, 1.0, 2))
+    with pytest.raises(ValueError, match="set_views"):
+        r.render("s", np.eye(4)[None])
+    r.set_views(biplanar_views(16))
+    assert r.render("s", np.eye(4)[None]).shape == (1, 2, 16, 16)
+
+
+def test_raster_status_codes_mirror_the_c_header():
+    import pathlib
+    import re
+
+    header = (pathlib.Path(__file__).parents[1] / "xdrr_ros" / "drr" / "raster.h").read_text()
+    in_c = {name: int(value) for name, value in re.findall(r"XDRR_RASTER_(\w+) = (\d+)", header)}
+    assert in_c == {s.name: int(s) for s in cpu_raster.RasterStatus}
+
+
+def test_raster_status_errors():
+    cpu_raster.check_status(cpu_raster.RasterStatus.OK)
+    with pytest.raises(MemoryError):
+        cpu_raster.check_status(cpu_raster.RasterStatus.OUT_OF_MEMORY)
+    with pytest.raises(GeometryBehindSourceError):
+        cpu_raster.check_status(cpu_raster.RasterStatus.BEHIND_SOURCE)
+    with pytest.raises(ValueError):
+        cpu_raster.check_status(cpu_raster.RasterStatus.COORDINATES_TOO_LARGE)

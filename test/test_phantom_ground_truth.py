@@ -74,4 +74,4 @@ def test_simulate_cli(tmp_path):
         np.testing.assert_allclose(r["landmarks_m"], r["landmarks_mm"] / 1000.0)
     assert (out / "overlay.png").exists()
     with np.load(out / "gt_patches.npz") as z:
-        assert z["L1_PA_image"].shape == (3, 64, 64) and z["L1_LAT_a"].shape == (3, 3)
+        assert z["L1_pa_image"].shape == (3, 64, 64) and z["L1_lat_a"].shape == (3, 3)

@@ -76,11 +76,14 @@ if ! stamp_ok msgs "$MSGS_HASH" || [ ! -d "$VENV/share/xdrr_msgs" ]; then
   log "xdrr_msgs built in $((SECONDS - t0)) s"
 fi
 
-# 4. xdrr_ros itself, editable. An editable pip install skips setup.py's data_files, so the ament layout a
-#    ROS install would have is made here: the ament index marker, share/xdrr_ros/{package.xml,config} (links
-#    into the source tree) and lib/xdrr_ros/<executable> (links to the console scripts, as `ros2 run` expects).
-PKG_HASH="$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml")-$MSGS_HASH"
-if ! stamp_ok package "$PKG_HASH" || [ ! -e "$VENV/share/xdrr_ros/package.xml" ]; then
+# 4. xdrr_ros itself, editable: this also builds the C rasteriser extension in place (xdrr_ros/drr/_raster*.so,
+#    rebuilt when raster.c / raster.h change). An editable pip install skips setup.py's data_files, so the ament
+#    layout a ROS install would have is made here: the ament index marker, share/xdrr_ros/{package.xml,config}
+#    (links into the source tree) and lib/xdrr_ros/<executable> (links to the console scripts, as `ros2 run`
+#    expects).
+PKG_HASH="$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$ROOT"/xdrr_ros/drr/raster.[ch])-$MSGS_HASH"
+raster_missing() { command -v cc >/dev/null && ! compgen -G "$ROOT/xdrr_ros/drr/_raster*.so" >/dev/null; }
+if ! stamp_ok package "$PKG_HASH" || [ ! -e "$VENV/share/xdrr_ros/package.xml" ] || raster_missing; then
   log "installing xdrr_ros (editable)"
   mkdir -p "$VENV/.xdrr-build"
   (cd "$ROOT" && "$VENV/bin/pip" install -q --no-deps --no-build-isolation -e .) >"$VENV/.xdrr-build/pip.log" 2>&1 \

@@ -7,9 +7,12 @@
  * +1 otherwise, value alpha * (w - w_ref) with 1/w interpolated linearly in screen space (exact perspective),
  * summed in double and multiplied by the per-pixel ray length per unit depth g(u, v) at the end.
  *
- * Built on first use by xdrr_ros/drr/cpu_raster.py (cc -O3 -shared -fPIC); no Python API used, so the caller
- * can run several calls in parallel threads (ctypes releases the GIL).
+ * Built at install time as the extension xdrr_ros.drr._raster (setup.py) and loaded with ctypes by
+ * xdrr_ros/drr/cpu_raster.py; no Python API used, so the caller can run several calls in parallel threads
+ * (ctypes releases the GIL).
  */
+#include "raster.h"
+
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -31,8 +34,7 @@ typedef double v4d_u __attribute__((vector_size(32), aligned(8)));   /* unaligne
 /* rows: n_img x 4 x 4 doubles (u*w row, v*w row, w row, w - w_ref row acting on local homogeneous points);
  * view_of: n_img view index into g (V x H x W floats); base: nv x 3 doubles; modes: k x nv x 3 doubles;
  * coefs: n_img x k doubles (ignored when k == 0); faces: nf x 3 ints, faces < n_outer_faces have alpha_outer.
- * out: n_img x H x W floats. Returns 0, or 1 if a vertex projects more than MAX_COORD pixels out, 2 on malloc
- * failure, 3 if a vertex has w <= 0. */
+ * out: n_img x H x W floats. Returns an xdrr_raster_status (raster.h). */
 int xdrr_raster(int n_img, const double *rows, const int *view_of, int nv, const double *base, int k,
                 const double *modes, const double *coefs, int nf, const int *faces, int n_outer_faces,
                 double alpha_outer, double alpha_inner, int width, int height, const float *g, float *out)
@@ -40,12 +42,12 @@ int xdrr_raster(int n_img, const double *rows, const int *view_of, int nv, const
     vert_t *vx = malloc(sizeof(vert_t) * (size_t)nv);
     const size_t stride = (size_t)width + PAD;
     double *acc = malloc(sizeof(double) * stride * height);
-    int status = 0;
+    int status = XDRR_RASTER_OK;
     if (!vx || !acc) {
-        status = 2;
+        status = XDRR_RASTER_OUT_OF_MEMORY;
         goto done;
     }
-    for (int img = 0; img < n_img && status == 0; ++img) {
+    for (int img = 0; img < n_img && status == XDRR_RASTER_OK; ++img) {
         const double *r = rows + 16 * (size_t)img;
         const double w_ref = r[11] - r[15];
         const double *c = coefs + (size_t)img * (k > 0 ? k : 0);
@@ -61,13 +63,13 @@ int xdrr_raster(int n_img, const double *rows, const int *view_of, int nv, const
             double y = r[4] * p0 + r[5] * p1 + r[6] * p2 + r[7];
             double w = r[8] * p0 + r[9] * p1 + r[10] * p2 + r[11];
             if (!(w > 0.0)) {
-                status = 3;
+                status = XDRR_RASTER_BEHIND_SOURCE;
                 break;
             }
             double iw = 1.0 / w;
             double u = x * iw, v = y * iw;
             if (!(fabs(u) < MAX_COORD && fabs(v) < MAX_COORD)) {
-                status = 1;
+                status = XDRR_RASTER_COORDINATES_TOO_LARGE;
                 break;
             }
             vx[i].x = (int64_t)llrint(u * SUB);
