@@ -139,15 +139,10 @@ def bench_diffdrr(size, renderer="siddon", label_id=31, field_mm=80.0, sid_mm=10
             "image_max": float(img.max()), "version": getattr(diffdrr, "__version__", None)}
 
 
-def _cpu_flags():
-    from ..drr import cpu_raster
-
-    return " ".join(cpu_raster.build_flags()) if cpu_raster.available() else None
-
-
 def run(args):
     if args.lp_threads is not None:
         os.environ["LP_NUM_THREADS"] = str(args.lp_threads)
+    from ..drr import cpu_raster
     from ..drr.gl_context import renderer_name
 
     sizes, triangles, batches = _ints(args.sizes), _ints(args.triangles), _ints(args.batches)
@@ -171,7 +166,7 @@ def run(args):
         "drr_per_second_config": top,
         "drr_per_second_by_backend": per_backend,
         "gl_renderer": renderer_name(),
-        "cpu_raster_flags": _cpu_flags(),
+        "cpu_raster_extension": cpu_raster.extension_path(),
         "machine": {"cpu_count": os.cpu_count(), "affinity": len(os.sched_getaffinity(0)),
                     "platform": platform.platform(), "processor": platform.processor(),
                     "load_average_at_start": [round(x, 2) for x in load],
