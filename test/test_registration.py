@@ -5,7 +5,7 @@ import pytest
 
 from xdrr_ros.anatomy.shape_model import build_shape_model
 from xdrr_ros.drr.renderer import MeshDRRRenderer
-from xdrr_ros.evaluation.separation import landmark_rms
+from xdrr_ros.evaluation.errors import landmark_rms
 from xdrr_ros.evaluation.synthetic import biplanar_views, synthetic_vertebra, world_pose
 from xdrr_ros.geometry.pose import apply_transform, pose_vector_to_matrix
 from xdrr_ros.registration import (COARSE_SUFFIX, Parametrisation, RegistrationConfig, RegistrationResult,

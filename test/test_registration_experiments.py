@@ -6,8 +6,10 @@ import numpy as np
 
 from xdrr_ros.cli import main
 from xdrr_ros.geometry.patch import patch_views
-from xdrr_ros.evaluation.separation import (CONDITIONS, plot_convergence, plot_table, random_starts,
-                                            run_separation, synthetic_case)
+from xdrr_ros.evaluation.cases import synthetic_case
+from xdrr_ros.evaluation.errors import random_starts
+from xdrr_ros.evaluation.plots import plot_convergence, plot_table
+from xdrr_ros.evaluation.separation import CONDITIONS, run_separation
 
 
 def test_random_starts_are_seeded_and_in_range():

@@ -16,7 +16,7 @@ COMMANDS = {
     ("bench", "render"): ("xdrr_ros.benchmarks.render", "benchmark the mesh DRR renderer + metric"),
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
-    ("evaluate", "separation"): ("xdrr_ros.evaluation.separation", "paper Table II: structure separation"),
+    ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
 }
 

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from .anatomy.labels import sort_cranial_to_caudal
-from .evaluation.separation import landmark_rms, random_starts
+from .evaluation.errors import landmark_rms, random_starts
 
 
 def add_arguments(parser):

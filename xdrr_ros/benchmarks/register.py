@@ -20,7 +20,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
-from ..evaluation.separation import landmark_rms
+from ..evaluation.errors import landmark_rms
 from ..registration import RegistrationConfig, add_registration_object, register
 
 
@@ -31,9 +31,9 @@ def _case(level, synthetic):
         m = synthetic_vertebra(level)
         m.pose = world_pose()
         return m, biplanar_views(size=1024, pixel_mm=0.25), "synthetic"
-    from ..evaluation._phantom_adapter import load_phantom_case
+    from ..evaluation.cases import phantom_case
 
-    case = load_phantom_case([level])
+    case = phantom_case([level])
     return case.vertebrae[level], case.views, case.source
 
 
