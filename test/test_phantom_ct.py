@@ -21,6 +21,23 @@ def test_complete_levels_and_ids(ct):
         assert cut in ct.level_ids and cut not in ct.complete_levels
 
 
+def test_l2_is_cut_behind_its_body_only(ct):
+    """L2's label reaches slice 0 only with its posterior processes: the body (and so the inferior endplate)
+    ends 15 mm above it, and the inferior endplate landmark lies > 15 mm above it (landmarks unaffected)."""
+    from xdrr_ros.phantom.models import ct_vertebra_models
+
+    model = ct_vertebra_models(["L2"])["L2"]
+    lm = model.landmarks_world()
+    pts = ct.label_points("L2")
+    slice0_z = ct.voxel_to_world(np.zeros((1, 3)))[0, 2]
+    on_slice0 = pts[np.isclose(pts[:, 2], slice0_z)]
+    assert 300 < len(on_slice0) < 700
+    assert on_slice0[:, 1].min() > lm[:2, 1].max()                 # all posterior of both pedicles (LPS +y)
+    body = pts[pts[:, 1] < lm[:2, 1].min() - 5.0]                   # anterior of the pedicles
+    assert body[:, 2].min() - slice0_z >= 12.5
+    assert lm[3, 2] - slice0_z > 15.0
+
+
 def test_affine_is_lps(ct):
     import nibabel as nib
 

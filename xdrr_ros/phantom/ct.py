@@ -7,9 +7,11 @@ towards patient left, j towards anterior, k towards superior; nibabel axcodes L,
 
 Complete vertebrae: a label is *cut* when it touches a side of the volume (first/last index along x or y)
 or when its cross-section on the first/last axial slice exceeds ``CUT_FRACTION`` of its largest axial
-cross-section. On this CT L2's inferior articular processes graze slice 0 (13 % of its largest slice: kept,
-the body and most of the arch are inside), L3 (97 %), C7 (83 %) and C6 (100 %) are cut. Result: T1-T12, L1,
-L2.
+cross-section. On this CT L2's posterior processes graze slice 0 (510 voxels, 13 % of its largest slice):
+kept, because every one of those voxels lies behind the pedicles, its body starts 15 mm (6 slices) above
+slice 0 and its inferior endplate landmark 18 mm above it, so its four landmarks and its body are complete;
+only the caudal tips of its inferior articular / spinous processes are capped flat in its mesh. L3 (97 %),
+C7 (83 %) and C6 (100 %) are cut. Result: T1-T12, L1, L2.
 """
 from __future__ import annotations
 
