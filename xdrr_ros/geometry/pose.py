@@ -3,41 +3,28 @@
 
 Euler convention: ``R(r) = Rz(rz) @ Ry(ry) @ Rx(rx)`` (rotate about x, then y, then z of the fixed frame),
 angles in degrees. A pose matrix maps the vertebra's local frame to the world: ``X_world = s R x_local + t``.
-ROS poses are (position in metres, quaternion x, y, z, w), unit scale only; no ROS import here.
+ROS poses are (position in metres, quaternion x, y, z, w), unit scale only; no ROS import here. The
+conversions are ``scipy.spatial.transform.Rotation`` (extrinsic "xyz" = Rz Ry Rx, scalar-last quaternions).
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .units import MM_PER_M
 
 
-def _axis_rotation(angle_rad, axis):
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    out = np.zeros(np.shape(angle_rad) + (3, 3))
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    out[..., axis, axis] = 1.0
-    out[..., i, i] = c
-    out[..., j, j] = c
-    out[..., i, j] = -s
-    out[..., j, i] = s
-    return out
-
-
 def euler_to_matrix(r_deg):
-    """Euler angles (..., 3) in degrees -> rotation matrices (..., 3, 3), R = Rz Ry Rx."""
-    r = np.deg2rad(np.asarray(r_deg, dtype=float))
-    return _axis_rotation(r[..., 2], 2) @ _axis_rotation(r[..., 1], 1) @ _axis_rotation(r[..., 0], 0)
+    """Euler angles (..., 3) in degrees -> rotation matrices (..., 3, 3), R = Rz Ry Rx (extrinsic x, y, z)."""
+    r = np.asarray(r_deg, dtype=float)
+    return Rotation.from_euler("xyz", r.reshape(-1, 3), degrees=True).as_matrix().reshape(r.shape + (3,))
 
 
 def matrix_to_euler(rot):
     """Rotation matrices (..., 3, 3) -> Euler angles (..., 3) in degrees (inverse of euler_to_matrix;
     ry in [-90, 90])."""
     m = np.asarray(rot, dtype=float)
-    ry = np.arcsin(np.clip(-m[..., 2, 0], -1.0, 1.0))
-    rx = np.arctan2(m[..., 2, 1], m[..., 2, 2])
-    rz = np.arctan2(m[..., 1, 0], m[..., 0, 0])
-    return np.rad2deg(np.stack([rx, ry, rz], axis=-1))
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_euler("xyz", degrees=True).reshape(m.shape[:-1])
 
 
 def pose_vector_to_matrix(v):
@@ -62,32 +49,13 @@ def matrix_to_pose_vector(t):
 
 def quaternion_from_matrix(rot):
     """Rotation matrix (3, 3) -> unit quaternion (x, y, z, w) with w >= 0."""
-    m = np.asarray(rot, dtype=float)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-        q[i] = 0.25 * s
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
+    q = Rotation.from_matrix(np.asarray(rot, dtype=float)).as_quat()
     return q if q[3] >= 0 else -q
 
 
 def matrix_from_quaternion(q_xyzw):
     """Quaternion (x, y, z, w) (normalised here) -> rotation matrix (3, 3)."""
-    x, y, z, w = np.asarray(q_xyzw, dtype=float) / np.linalg.norm(q_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return Rotation.from_quat(np.asarray(q_xyzw, dtype=float)).as_matrix()
 
 
 def matrix_to_ros_pose(t_mm):
