@@ -316,7 +316,7 @@ def test_vertebrae_array_round_trip():
 def test_drr_patch_round_trip():
     view = ProjectionModel.from_krt(K, np.eye(3), [0.0, 0.0, 1000.0], 256, 192)
     a = np.array([[0.5, 0.0, -40.0], [0.0, 0.5, -20.0], [0.0, 0.0, 1.0]])  # crop at (80, 40), half size
-    img = np.random.default_rng(1).random((32, 48, 3)).astype(np.float32)
+    img = np.random.default_rng(1).random((3, 32, 48)).astype(np.float32)  # channels first, as in the core
     msg = cv.drr_patch_to_msg("T8", "pa", img, a, view, cv.make_header("pa_image", 4.0),
                               uncertainty=np.full((32, 48), 0.1, np.float32))
     assert msg.image.encoding == "32FC3" and msg.uncertainty.encoding == "32FC1"
@@ -329,16 +329,21 @@ def test_drr_patch_round_trip():
     assert data.patch_view().project([10.0, 5.0, 0.0]) == pytest.approx([29.0, 30.5])
     assert (data.patch_view().width, data.patch_view().height) == (48, 32)
     assert data.uncertainty.shape == (32, 48)
+    # the message holds (H, W, 3): channel c of the core image is component c of each pixel
+    np.testing.assert_array_equal(cv.image_msg_to_array(msg.image, "32FC3")[..., 1], img[1])
+    msg3 = cv.drr_patch_to_msg("T8", "pa", img, a, view, uncertainty=2 * img)
+    assert msg3.uncertainty.encoding == "32FC3"
+    np.testing.assert_array_equal(cv.msg_to_drr_patch(msg3).uncertainty, 2 * img)
 
 
 def test_drr_patch_without_uncertainty_and_errors():
     view = ProjectionModel.from_krt(K, np.eye(3), [0.0, 0.0, 1000.0], 256, 192)
-    msg = cv.drr_patch_to_msg("L2", "lat", np.zeros((8, 8, 3)), np.eye(3), view)
+    msg = cv.drr_patch_to_msg("L2", "lat", np.zeros((3, 8, 8)), np.eye(3), view)
     assert cv.is_empty_image(msg.uncertainty) and cv.msg_to_drr_patch(msg).uncertainty is None
-    with pytest.raises(MessageConversionError, match=r"\(H, W, 3\)"):
+    with pytest.raises(MessageConversionError, match=r"\(3, H, W\)"):
         cv.drr_patch_to_msg("L2", "lat", np.zeros((8, 8)), np.eye(3), view)
     with pytest.raises(MessageConversionError, match="invertible"):
-        cv.drr_patch_to_msg("L2", "lat", np.zeros((8, 8, 3)), np.zeros((3, 3)), view)
+        cv.drr_patch_to_msg("L2", "lat", np.zeros((3, 8, 8)), np.zeros((3, 3)), view)
     msg.image = cv.array_to_image_msg(np.zeros((8, 8), np.float32))
     with pytest.raises(ImageConversionError, match="expected 32FC3"):
         cv.msg_to_drr_patch(msg)

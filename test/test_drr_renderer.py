@@ -7,7 +7,7 @@ from xdrr_ros.anatomy.vertebra import TwoLayerMesh
 from xdrr_ros.drr import cpu_raster
 from xdrr_ros.drr.reference import ReferenceDRRRenderer
 from xdrr_ros.drr.renderer import GeometryBehindSourceError, MeshDRRRenderer
-from xdrr_ros.drr.synthetic import biplanar_views, blob_mesh, sphere_mesh
+from xdrr_ros.drr.synthetic import ap_lat_views, blob_mesh, sphere_mesh
 from xdrr_ros.geometry.pose import pose_vector_to_matrix
 
 
@@ -28,7 +28,7 @@ def backend(request):
 
 @pytest.fixture(scope="module")
 def renderer(blob, backend):
-    r = MeshDRRRenderer(biplanar_views(64), backend=backend)
+    r = MeshDRRRenderer(ap_lat_views(64), backend=backend)
     r.add_object("blob", blob)
     return r
 
@@ -40,7 +40,7 @@ def _poses(seed, n, t_sd=4.0, r_sd=40.0):
 
 def test_sphere_centre_is_cortex_plus_tenth_of_cancellous(backend):
     mesh = sphere_mesh(radius=20.0, cortex=1.0, subdivisions=5)
-    r = MeshDRRRenderer(biplanar_views(65), backend=backend)      # odd size: the principal ray hits the centre pixel (32, 32)
+    r = MeshDRRRenderer(ap_lat_views(65), backend=backend)      # odd size: the principal ray hits the centre pixel (32, 32)
     r.add_object("s", mesh)
     img = r.render("s", np.eye(4)[None])
     # Faceting: the inscribed facets lie between c*R and R from the centre, c = min plane distance / R, so
@@ -59,7 +59,7 @@ def test_sphere_centre_is_cortex_plus_tenth_of_cancellous(backend):
 
 def test_image_orientation_v_down(backend):
     """A sphere placed superior (+z, LPS) appears in the upper rows (small v) of the AP view."""
-    r = MeshDRRRenderer(biplanar_views(64), backend=backend)
+    r = MeshDRRRenderer(ap_lat_views(64), backend=backend)
     r.add_object("s", sphere_mesh(5.0, 1.0, 3))
     pose = np.eye(4)
     pose[:3, 3] = [10.0, 0.0, 20.0]
@@ -92,7 +92,7 @@ def test_batched_equals_single(renderer):
 
 
 def test_chunked_batch_equals_single(blob, backend):
-    r = MeshDRRRenderer(biplanar_views(32), max_layers=4, backend=backend)       # GL: 2 poses per chunk
+    r = MeshDRRRenderer(ap_lat_views(32), max_layers=4, backend=backend)       # GL: 2 poses per chunk
     r.add_object("blob", blob)
     poses = _poses(12, 5)
     single = np.concatenate([r.render("blob", p[None]) for p in poses])
@@ -121,7 +121,7 @@ def test_shape_modes_equal_explicitly_deformed_mesh(blob, backend):
                       for i in range(k)])
     assert modes.shape == (k, 2, n, 3)
     coeffs = rng.normal(0, 2.0, (4, k))
-    views = biplanar_views(48)
+    views = ap_lat_views(48)
     r = MeshDRRRenderer(views, backend=backend)
     r.add_object("m", blob, modes=modes)
     poses = _poses(6, 4)
@@ -150,25 +150,25 @@ def test_geometry_at_or_behind_source_raises(renderer):
 
 
 def test_set_views_and_input_checks(blob, backend):
-    r = MeshDRRRenderer(biplanar_views(32), backend=backend)
+    r = MeshDRRRenderer(ap_lat_views(32), backend=backend)
     r.add_object("b", blob)
     a = r.render("b", np.eye(4)[None])
-    r.set_views(biplanar_views(40))
+    r.set_views(ap_lat_views(40))
     assert r.render("b", np.eye(4)[None]).shape == (1, 2, 40, 40)
-    r.set_views(biplanar_views(32)[::-1])
+    r.set_views(ap_lat_views(32)[::-1])
     np.testing.assert_array_equal(r.render("b", np.eye(4))[0, ::-1], a[0])
     with pytest.raises(KeyError):
         r.render("nope", np.eye(4)[None])
     with pytest.raises(ValueError):
         r.render("b", np.full((1, 4, 4), np.nan))
     with pytest.raises(ValueError):
-        r.set_views([biplanar_views(32)[0], biplanar_views(40)[1]])
+        r.set_views([ap_lat_views(32)[0], ap_lat_views(40)[1]])
 
 
 def test_backends_agree(blob):
     if not cpu_raster.available():
         pytest.skip("no C compiler for the cpu rasteriser")
-    views = biplanar_views(64)
+    views = ap_lat_views(64)
     poses = _poses(21, 4)
     out = []
     for backend in BACKENDS:
@@ -183,7 +183,7 @@ def test_backends_agree(blob):
 def test_cpu_backend_thread_counts_agree(blob):
     if not cpu_raster.available():
         pytest.skip("no C compiler for the cpu rasteriser")
-    views = biplanar_views(40)
+    views = ap_lat_views(40)
     poses = _poses(22, 3)
     imgs = []
     for threads in (1, 2, 3):
@@ -196,7 +196,7 @@ def test_cpu_backend_thread_counts_agree(blob):
 
 def test_unknown_backend():
     with pytest.raises(ValueError):
-        MeshDRRRenderer(biplanar_views(16), backend="vulkan")
+        MeshDRRRenderer(ap_lat_views(16), backend="vulkan")
 
 
 def test_pixel_centres_exactly_on_shared_edges_count_once(backend):
@@ -207,7 +207,7 @@ def test_pixel_centres_exactly_on_shared_edges_count_once(backend):
     box = trimesh.creation.box(extents=(20.0, 20.0, 20.0))
     v, f = np.asarray(box.vertices), np.asarray(box.faces, dtype=np.int32)
     mesh = TwoLayerMesh(v, 0.8 * v, f)
-    views = biplanar_views(65, field_mm=40.0)            # 0.615 mm pixels at the isocentre
+    views = ap_lat_views(65, field_mm=40.0)            # 0.615 mm pixels at the isocentre
     r = MeshDRRRenderer(views, backend=backend)
     r.add_object("box", mesh)
     img = r.render("box", np.eye(4)[None])[0, 0]
@@ -263,7 +263,7 @@ def test_renderer_before_any_view(backend):
     r.add_object("s", sphere_mesh(5.0, 1.0, 2))
     with pytest.raises(ValueError, match="set_views"):
         r.render("s", np.eye(4)[None])
-    r.set_views(biplanar_views(16))
+    r.set_views(ap_lat_views(16))
     assert r.render("s", np.eye(4)[None]).shape == (1, 2, 16, 16)
 
 

@@ -6,7 +6,8 @@ import pytest
 from xdrr_ros.anatomy.shape_model import build_shape_model
 from xdrr_ros.drr.renderer import MeshDRRRenderer
 from xdrr_ros.evaluation.errors import landmark_rms
-from xdrr_ros.evaluation.synthetic import biplanar_views, synthetic_vertebra, world_pose
+from xdrr_ros.drr.synthetic import ap_lat_views
+from xdrr_ros.evaluation.synthetic import synthetic_vertebra, world_pose
 from xdrr_ros.geometry.pose import apply_transform, pose_vector_to_matrix
 from xdrr_ros.registration import (COARSE_SUFFIX, Parametrisation, RegistrationConfig, RegistrationResult,
                                    RegistrationStatus, add_registration_object, downsampled_views, register)
@@ -18,7 +19,7 @@ SIZE = 48
 @pytest.fixture(scope="module")
 def scene():
     m = synthetic_vertebra()
-    views = biplanar_views(size=SIZE, patch_mm=110)
+    views = ap_lat_views(SIZE, 110.0)
     r = MeshDRRRenderer(views)
     add_registration_object(r, "v", m.mesh, coarse_faces=1500)
     gt = world_pose((3.0, -2.0, 5.0), (1.0, 2.0, -1.0))
@@ -102,7 +103,7 @@ def test_downsampled_last_stage_scores_confidence_at_its_resolution(scene):
 def test_nonrigid_recovers_known_shape():
     m = synthetic_vertebra()
     sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)
-    views = biplanar_views(size=SIZE, patch_mm=110)
+    views = ap_lat_views(SIZE, 110.0)
     r = MeshDRRRenderer(views)
     r.add_object("v", m.mesh, modes=sm.modes)
     gt = world_pose((2.0, 1.0, -3.0), (0.5, -1.0, 1.0))
@@ -173,7 +174,7 @@ def test_scale_mode_recovers_uniform_scale(scene):
 def test_geometry_behind_the_source_fails_cleanly(scene):
     m, views, r, gt, target = scene
     behind = gt.copy()
-    behind[:3, 3] = views[0].source_position  # the vertebra sits on the PA source
+    behind[:3, 3] = views[0].source_position  # the vertebra sits on the AP source
     res = register(r, "v", views, target, behind)
     assert res.status == RegistrationStatus.FAILED
     assert r.views == views

@@ -1,7 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """xdrr_ros: 3D spine reconstruction from biplanar X-rays (X-ray -> DRR translation + mesh DRR registration).
 
-The pure core (geometry, anatomy, drr, similarity, registration, translation, phantom) imports no ROS;
+The pure core (geometry, anatomy, drr, similarity, registration, phantom, evaluation) imports no ROS;
 `xdrr_ros.nodes` holds the thin ROS 2 nodes.
 """
 

@@ -47,7 +47,8 @@ def _gradients(img):
 
 
 class Metric:
-    """Base: target (V, H, W), optional weights; subclasses implement ``_score_flat``."""
+    """Base: target (V, H, W), optional weights; subclasses implement ``_prepare`` (target statistics, once)
+    and ``_score`` (batch (N, V, H, W) -> (N, V) per-view scores)."""
 
     name = ""
 

@@ -26,11 +26,12 @@ from ..registration import RegistrationConfig, add_registration_object, register
 
 def _case(level, synthetic):
     if synthetic:
-        from ..evaluation.synthetic import biplanar_views, synthetic_vertebra, world_pose
+        from ..drr.synthetic import ap_lat_views
+        from ..evaluation.synthetic import synthetic_vertebra, world_pose
 
         m = synthetic_vertebra(level)
         m.pose = world_pose()
-        return m, biplanar_views(size=1024, pixel_mm=0.25), "synthetic"
+        return m, ap_lat_views(size=1024, field_mm=256.0), "synthetic"
     from ..evaluation.cases import phantom_case
 
     case = phantom_case([level])

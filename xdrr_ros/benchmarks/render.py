@@ -57,7 +57,7 @@ def _random_poses(rng, n):
 
 def bench_mesh(sizes, triangles, batches, seconds, backends=("cpu", "gl"), threads=None, log=print):
     from ..drr.renderer import MeshDRRRenderer
-    from ..drr.synthetic import biplanar_views, vertebra_mesh
+    from ..drr.synthetic import ap_lat_views, vertebra_mesh
     from ..similarity import make_metric
 
     rows, meshes = [], {}
@@ -65,7 +65,7 @@ def bench_mesh(sizes, triangles, batches, seconds, backends=("cpu", "gl"), threa
     for tri in triangles:
         meshes[tri] = vertebra_mesh(tri)
     for backend, size in [(b, s) for b in backends for s in sizes]:
-        r = MeshDRRRenderer(biplanar_views(size), backend=backend, threads=threads)
+        r = MeshDRRRenderer(ap_lat_views(size), backend=backend, threads=threads)
         for tri, (mesh, source) in meshes.items():
             name = f"v{tri}"
             r.add_object(name, mesh)

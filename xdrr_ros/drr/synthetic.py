@@ -139,16 +139,17 @@ def vertebra_mesh(target_triangles=10000, cortex=1.0, label_id=31):
     return blob_mesh(sub, seed=1, radius=25.0, cortex=cortex), f"deformed icosphere (subdivisions {sub})"
 
 
-def biplanar_views(size=256, field_mm=80.0, sid_mm=1000.0, isocentre=(0.0, 0.0, 0.0)):
-    """(PA, lateral) views of ``size`` x ``size`` pixels centred on ``isocentre`` (LPS world, mm), ``field_mm``
-    wide at the isocentre, source ``sid_mm`` from it. PA looks along +y (u towards the patient's left, +x);
-    lateral along +x (u towards anterior, -y); v down (-z)."""
+def ap_lat_views(size=256, field_mm=80.0, sid_mm=1000.0, isocentre=(0.0, 0.0, 0.0)):
+    """[AP, lateral] pinhole views of ``size`` x ``size`` pixels centred on ``isocentre`` (LPS world, mm),
+    ``field_mm`` wide at the isocentre, source ``sid_mm`` from it. AP (antero-posterior: source anterior,
+    unlike the phantom's PA view) looks along +y (u towards the patient's left, +x); lateral along +x (u
+    towards anterior, -y); v down (-z)."""
     f = sid_mm * size / field_mm
     c = (size - 1) / 2.0
     k = np.array([[f, 0, c], [0, f, c], [0, 0, 1.0]])
     centre = np.asarray(isocentre, dtype=float)
     views = []
-    for r in (np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),       # PA: camera z = +y
+    for r in (np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),       # AP: camera z = +y (towards posterior)
               np.array([[0.0, -1, 0], [0, 0, -1], [1, 0, 0]])):     # lateral: camera z = +x
         t = -r @ (centre - sid_mm * r[2])
         views.append(ProjectionModel.from_krt(k, r, t, size, size))

@@ -30,7 +30,8 @@ def phantom_case(levels=None):
 
 def synthetic_case(levels, spacing_mm=32.0):
     """A development stand-in: synthetic vertebrae stacked along z (each level with both neighbours)."""
-    from .synthetic import biplanar_views, synthetic_vertebra, world_pose
+    from ..drr.synthetic import ap_lat_views
+    from .synthetic import synthetic_vertebra, world_pose
 
     labels = set()
     for lv in levels:
@@ -42,4 +43,4 @@ def synthetic_case(levels, spacing_mm=32.0):
         m = synthetic_vertebra(lv)
         m.pose = world_pose((0.0, 0.0, 0.0), (0.0, 0.0, -spacing_mm * (level_index(lv) - top)))
         verts[lv] = m
-    return Case(verts, biplanar_views(size=1024, pixel_mm=0.25), "synthetic (stacked primitive vertebrae)")
+    return Case(verts, ap_lat_views(size=1024, field_mm=256.0), "synthetic (stacked primitive vertebrae)")

@@ -1,6 +1,6 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""A synthetic vertebra-like two-layer mesh and a hand-built biplanar geometry, for tests and for
-development before (or without) the real-CT phantom. The experiments of record use the phantom's meshes.
+"""A synthetic vertebra-like two-layer mesh and its world pose, for tests and for development before (or
+without) the real-CT phantom (views: :func:`xdrr_ros.drr.synthetic.ap_lat_views`). The experiments of record use the phantom's meshes.
 
 The mesh is a union of overlapping closed primitives (elliptic body cylinder, two pedicle cylinders, a
 lamina box, spinous and transverse process boxes) in the vertebra local frame (X anterior, Y left,
@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
-from ..drr.synthetic import biplanar_views as synthetic_biplanar_views
 
 
 def _two_layer(parts, thickness):
@@ -58,13 +57,6 @@ def synthetic_vertebra(label="L1", size=1.0, thickness=1.0, sections=24):
     mesh, _ = _two_layer(parts, thickness)
     landmarks = np.array([[-20 * s, 10 * s, 2 * s], [-20 * s, -10 * s, 2 * s], [0, 0, 12 * s], [0, 0, -12 * s]])
     return VertebraModel(label, mesh, landmarks)
-
-
-def biplanar_views(isocentre=(0.0, 0.0, 0.0), source_distance=1000.0, pixel_mm=0.6, size=128, patch_mm=None):
-    """Two perpendicular pinhole views (:func:`xdrr_ros.drr.synthetic.biplanar_views`) centred on ``isocentre``
-    with pixel pitch ``pixel_mm`` at the isocentre; ``patch_mm`` (field of view) overrides the pitch."""
-    field_mm = float(patch_mm) if patch_mm is not None else pixel_mm * size
-    return synthetic_biplanar_views(size, field_mm, source_distance, isocentre)
 
 
 def world_pose(rotation_deg=(0.0, 0.0, 0.0), translation=(0.0, 0.0, 0.0)):

@@ -427,14 +427,24 @@ class DrrPatchData(NamedTuple):
     header: Header
     label: str
     view_name: str
-    image: np.ndarray             # (H, W, 3) float32: superior, middle, inferior vertebra
+    image: np.ndarray             # (3, H, W) float32: superior, middle, inferior vertebra (the core layout)
     patch_transform: np.ndarray   # (3, 3): full-image pixels -> patch pixels
     view: ProjectionModel         # the full source image's projection (world mm -> pixels)
-    uncertainty: np.ndarray | None
+    uncertainty: np.ndarray | None  # (H, W) or (3, H, W) float32, or None
 
     def patch_view(self) -> ProjectionModel:
         """The projection of the patch itself: ``A @ P`` with the patch's width and height."""
-        return self.view.with_patch_transform(self.patch_transform, self.image.shape[1], self.image.shape[0])
+        return self.view.with_patch_transform(self.patch_transform, self.image.shape[2], self.image.shape[1])
+
+
+def _channels_last(a):
+    """Core (3, H, W) -> message (H, W, 3); (H, W) unchanged."""
+    return np.moveaxis(a, 0, -1) if a.ndim == 3 else a
+
+
+def _channels_first(a):
+    """Message (H, W, 3) -> core (3, H, W); (H, W) unchanged."""
+    return np.ascontiguousarray(np.moveaxis(a, -1, 0)) if a.ndim == 3 else a
 
 
 def _check_patch_transform(a):
@@ -449,39 +459,39 @@ def _check_patch_transform(a):
 
 def drr_patch_to_msg(label: str, view_name: str, image, patch_transform, view: ProjectionModel, header=None,
                      uncertainty=None) -> DrrPatch:
-    """Build an ``xdrr_msgs/DrrPatch``: image (H, W, 3) -> 32FC3, patch_transform (3, 3) row-major, the full
-    view as CameraInfo (``header`` is used for the patch, its image and the camera info), optional
-    uncertainty (H, W) or (H, W, 3)."""
+    """Build an ``xdrr_msgs/DrrPatch``: image (3, H, W) (the core's channels-first layout) -> 32FC3 (H, W, 3),
+    patch_transform (3, 3) row-major, the full view as CameraInfo (``header`` is used for the patch, its image
+    and the camera info), optional uncertainty (H, W) -> 32FC1 or (3, H, W) -> 32FC3."""
     _check_label(label)
     if not view_name:
         raise MessageConversionError("view_name must not be empty")
     img = np.asarray(image)
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise MessageConversionError(f"DRR patch image must be (H, W, 3), got shape {img.shape}")
+    if img.ndim != 3 or img.shape[0] != 3:
+        raise MessageConversionError(f"DRR patch image must be (3, H, W), got shape {img.shape}")
     header = _header_or_default(header)
     msg = DrrPatch()
     msg.header = header
     msg.label = label
     msg.view_name = view_name
-    msg.image = array_to_image_msg(img, _copy_header(header), "32FC3")
+    msg.image = array_to_image_msg(_channels_last(img), _copy_header(header), "32FC3")
     msg.patch_transform = _check_patch_transform(patch_transform).reshape(9)
     msg.camera_info = projection_to_camera_info(view, _copy_header(header))
     if uncertainty is not None:
         u = np.asarray(uncertainty)
-        if u.shape[:2] != img.shape[:2]:
+        if u.shape[-2:] != img.shape[1:] or u.ndim not in (2, 3) or (u.ndim == 3 and u.shape[0] != 3):
             raise MessageConversionError(f"uncertainty shape {u.shape} does not match the image {img.shape}")
-        msg.uncertainty = array_to_image_msg(u, _copy_header(header))
+        msg.uncertainty = array_to_image_msg(_channels_last(u), _copy_header(header))
     return msg
 
 
 def msg_to_drr_patch(msg: DrrPatch) -> DrrPatchData:
-    """``xdrr_msgs/DrrPatch`` -> :class:`DrrPatchData` (checks encodings and sizes)."""
+    """``xdrr_msgs/DrrPatch`` -> :class:`DrrPatchData` (checks encodings and sizes; images channels-first)."""
     _check_label(msg.label)
-    image = image_msg_to_array(msg.image, "32FC3")
+    image = _channels_first(image_msg_to_array(msg.image, "32FC3"))
     uncertainty = None
     if not is_empty_image(msg.uncertainty):
-        uncertainty = image_msg_to_array(msg.uncertainty, ("32FC1", "32FC3"))
-        if uncertainty.shape[:2] != image.shape[:2]:
+        uncertainty = _channels_first(image_msg_to_array(msg.uncertainty, ("32FC1", "32FC3")))
+        if uncertainty.shape[-2:] != image.shape[1:]:
             raise ImageConversionError(f"uncertainty is {msg.uncertainty.width}x{msg.uncertainty.height}, "
                                        f"the image {msg.image.width}x{msg.image.height}")
     return DrrPatchData(header=msg.header, label=msg.label, view_name=msg.view_name, image=image,
