@@ -18,12 +18,9 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>shape_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>xdrr_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -31,11 +28,14 @@
   <exec_depend>python3-skimage</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-trimesh-pip</exec_depend>
-  <!-- Not resolved through rosdep here (install with pip, see docs/ros_build.md): torch, moderngl, cma, mcap,
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- Not resolved through rosdep here (install with pip, see docs/ros_build.md): torch, moderngl, cma,
        nibabel, fast-simplification. -->
 
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

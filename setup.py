@@ -42,7 +42,10 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
     ],
-    install_requires=["setuptools"],
+    # the Python runtime dependencies (package.xml declares the same for rosdep; test_dependencies.py checks
+    # both against the imports); versions are pinned in requirements.txt
+    install_requires=["setuptools", "numpy", "scipy", "opencv-python-headless", "scikit-image", "matplotlib",
+                      "trimesh", "fast-simplification", "PyYAML", "torch", "moderngl", "cma", "nibabel"],
     zip_safe=False,
     maintainer="xdrr_ros authors",
     maintainer_email="xdrr_ros@example.org",

@@ -40,7 +40,7 @@ def _poses(seed, n, t_sd=4.0, r_sd=40.0):
 
 def test_sphere_centre_is_cortex_plus_tenth_of_cancellous(backend):
     mesh = sphere_mesh(radius=20.0, cortex=1.0, subdivisions=5)
-    r = MeshDRRRenderer(ap_lat_views(65), backend=backend)      # odd size: the principal ray hits the centre pixel (32, 32)
+    r = MeshDRRRenderer(ap_lat_views(65), backend=backend)  # odd size: the principal ray hits the centre pixel (32, 32)
     r.add_object("s", mesh)
     img = r.render("s", np.eye(4)[None])
     # Faceting: the inscribed facets lie between c*R and R from the centre, c = min plane distance / R, so

@@ -27,8 +27,8 @@ def test_package_manifests():
     assert pkg.get("format") == "3" and pkg.findtext("name") == "xdrr_ros"
     assert pkg.find("export/build_type").text == "ament_python"
     deps = {e.text for e in pkg.findall("exec_depend")}
-    assert {"rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "shape_msgs", "visualization_msgs",
-            "diagnostic_msgs", "xdrr_msgs", "python3-numpy"} <= deps
+    assert {"rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "shape_msgs", "diagnostic_msgs", "xdrr_msgs",
+            "python3-numpy", "python3-yaml"} <= deps
     msgs = ET.parse(ROOT / "msg_defs" / "package.xml").getroot()
     assert msgs.findtext("name") == "xdrr_msgs"
     assert msgs.findtext("member_of_group") == "rosidl_interface_packages"

@@ -29,6 +29,7 @@ def test_ground_truth_pose_is_transform_times_pose(variant):
 def test_cobb_angle_between_end_vertebrae():
     base = ct_vertebra_models()
     t = deformity_transforms(base, cobb_deg=40.0, apex="T8", half_span=4, apex_rotation_deg=0.0)
+
     def coronal_tilt(lv):
         z = t[lv][:3, :3] @ base[lv].pose[:3, 2]
         z0 = base[lv].pose[:3, 2]

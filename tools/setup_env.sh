@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
 # Idempotent environment set-up for xdrr_ros: system packages (Mesa EGL, CMake), the .venv with the pinned
 # requirements, the xdrr_msgs interface package built into the venv prefix, and xdrr_ros itself.
 # Each step is skipped when its stamp (a hash of its inputs) is unchanged, so a second run takes seconds.

@@ -1,6 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """A synthetic vertebra-like two-layer mesh and its world pose, for tests and for development before (or
-without) the real-CT phantom (views: :func:`xdrr_ros.drr.synthetic.ap_lat_views`). The experiments of record use the phantom's meshes.
+without) the real-CT phantom (views: :func:`xdrr_ros.drr.synthetic.ap_lat_views`). The experiments of record
+use the phantom's meshes.
 
 The mesh is a union of overlapping closed primitives (elliptic body cylinder, two pedicle cylinders, a
 lamina box, spinous and transverse process boxes) in the vertebra local frame (X anterior, Y left,

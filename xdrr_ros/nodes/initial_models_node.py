@@ -1,13 +1,11 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """``initial_models_node``: publishes the initial vertebra models read from a vertebra JSON file.
 
-Publishes
-  ``xdrr/initial_models`` (xdrr_msgs/VertebraModelArray, reliable + transient local: late joiners get it),
-  ``/diagnostics`` (diagnostic_msgs/DiagnosticArray: OK with the vertebra count, or ERROR with the reason).
-Parameters
-  ``vertebra_file`` (string), ``frame_id`` (string, default ``xray_world``), ``republish_period`` (double, s).
-A missing or invalid file is logged and reported as ERROR; the node keeps running and retries whenever the
-parameters change or the republish period elapses.
+Publishes ``xdrr/initial_models`` (xdrr_msgs/VertebraModelArray, reliable + transient local: late joiners
+get it) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray: OK with the vertebra count, or ERROR with the
+reason). Its parameters: ``vertebra_file`` (string), ``frame_id`` (string, default ``xray_world``),
+``republish_period`` (double, s). A missing or invalid file is logged and reported as ERROR; the node keeps
+running and retries whenever the parameters change or the republish period elapses.
 
     initial_models_node --ros-args -p vertebra_file:=gt.json
     initial_models_node --ros-args --params-file config/initial_models.yaml

@@ -1,7 +1,8 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """C-arm-like biplanar view definitions (PA + LAT) as :class:`ProjectionModel` (world LPS mm -> pixels).
 
-* **pa** (frontal, posterior-anterior): source POSTERIOR of the patient, beam towards anterior (world -y), detector in front.
+* **pa** (frontal, posterior-anterior): source POSTERIOR of the patient, beam towards anterior (world -y),
+  detector in front.
   Image as seen from the source: u (right) -> patient RIGHT (world -x), v (down) -> inferior (world -z).
 * **lat** (lateral): source on the patient's RIGHT, beam towards patient left (world +x), detector on the
   left. u (right) -> anterior (world -y), v (down) -> inferior. (A proper pinhole cannot mirror the image,

@@ -203,8 +203,8 @@ def _cma_run(cost, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=N
     run = _Run(x0.copy(), np.inf)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", module=r"cma(\.|$)")
-        es = cma.CMAEvolutionStrategy(list(x0), 1.0, _cma_options(popsize, stds, lower, upper, tol, max_evals,
-                                                                   seed))
+        opts = _cma_options(popsize, stds, lower, upper, tol, max_evals, seed)
+        es = cma.CMAEvolutionStrategy(list(x0), 1.0, opts)
         while True:
             xs = np.asarray(es.ask())
             f = -cost(xs)
