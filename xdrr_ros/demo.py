@@ -43,15 +43,45 @@ def _patch_montage(targets, initial, fitted):
     return np.vstack(rows)
 
 
+def _summary(params, levels, rows, timings):
+    """The JSON summary of the demo run."""
+    fitted = np.array([r["fitted_rms_mm"] for r in rows])
+    secs = np.array([r["seconds"] for r in rows])
+    return {
+        "case": params, "levels": levels, "targets": "ground-truth DRR patches (oracle translator)",
+        "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
+        "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
+        "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),
+        "median_seconds_per_vertebra": float(np.median(secs)), "timings": timings,
+        "status_counts": {s: sum(r["status"] == s for r in rows) for s in sorted({r["status"] for r in rows})},
+    }
+
+
+def _write_outputs(out, summary, fitted_models, initial_models, xrays, views, montage):
+    """fitted_vertebrae.json, summary.json, the overlays and the patch montage under ``out``."""
+    import cv2
+
+    from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
+    from .geometry.projection import VIEW_NAMES
+    from .phantom.simulate_cli import overlay_picture
+
+    dump_vertebrae([vertebra_record(lv, m.pose, m.landmarks_local) for lv, m in fitted_models.items()],
+                   out / "fitted_vertebrae.json")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    displays = {n: xrays[n].display for n in VIEW_NAMES}
+    cv2.imwrite(str(out / "overlay_initial.png"), overlay_picture(displays, views, initial_models))
+    cv2.imwrite(str(out / "overlay_fitted.png"), overlay_picture(displays, views, fitted_models))
+    cv2.imwrite(str(out / "patches_target_initial_fitted.png"),
+                np.round(255 * np.clip(_patch_montage(*montage), 0, 1)).astype(np.uint8))
+
+
 def run(args):
     import cv2
 
     from .anatomy.vertebra import VertebraModel
-    from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
     from .geometry.pose import pose_vector_to_matrix
     from .geometry.projection import VIEW_NAMES
     from .phantom.ground_truth import ground_truth_patches
-    from .phantom.simulate_cli import overlay_picture
     from .phantom.variants import make_variant
     from .phantom.xray import hu_to_mu, simulate_biplanar
     from .registration import RegistrationConfig, VertebraRegistrar
@@ -108,25 +138,8 @@ def run(args):
         montage[2].append(r.render(lv, res.pose[None])[0])
     timings["registration_total_s"] = time.perf_counter() - t_all
 
-    fitted = np.array([r["fitted_rms_mm"] for r in rows])
-    secs = np.array([r["seconds"] for r in rows])
-    summary = {
-        "case": case.params, "levels": levels, "targets": "ground-truth DRR patches (oracle translator)",
-        "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
-        "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
-        "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),
-        "median_seconds_per_vertebra": float(np.median(secs)), "timings": timings,
-        "status_counts": {s: sum(r["status"] == s for r in rows) for s in sorted({r["status"] for r in rows})},
-    }
-    dump_vertebrae([vertebra_record(lv, m.pose, m.landmarks_local) for lv, m in fitted_models.items()],
-                   out / "fitted_vertebrae.json")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    displays = {n: xrays[n].display for n in VIEW_NAMES}
-    cv2.imwrite(str(out / "overlay_initial.png"), overlay_picture(displays, views, initial_models))
-    cv2.imwrite(str(out / "overlay_fitted.png"), overlay_picture(displays, views, fitted_models))
-    cv2.imwrite(str(out / "patches_target_initial_fitted.png"),
-                np.round(255 * np.clip(_patch_montage(*montage), 0, 1))
-                .astype(np.uint8))
+    summary = _summary(case.params, levels, rows, timings)
+    _write_outputs(out, summary, fitted_models, initial_models, xrays, views, montage)
     print(f"landmark RMS over {len(levels)} vertebrae: {summary['landmark_rms_mm_overall']:.2f} mm "
           f"(mean {summary['mean_landmark_rms_mm']:.2f} mm); median {summary['median_seconds_per_vertebra']:.2f} s "
           f"per vertebra, {timings['registration_total_s']:.1f} s for the spine; statuses {summary['status_counts']}")
