@@ -3,12 +3,12 @@
 
 The default case is a seeded scoliotic variant of the real CT (phantom) with its own vertebra shapes
 (anatomical shape variation), never used to train the translator. What runs today:
-1. simulate the biplanar PA + LAT X-rays of the case (written as PNG with the ground-truth silhouettes);
+1. simulate the biplanar PA + LAT X-rays of the case (written as PNG);
 2. initial models = the ground truth displaced by seeded errors (±5 mm, ±10° per axis, the paper's
    Sec. IV.A ranges), standing in for the automatic initialisation;
 3. the X-ray -> DRR translator (shipped weights) crops each vertebra's patch about its initial model in
    both views and translates it; the middle channel is the registration target (the levels held out of the
-   translator's training are printed and marked);
+   translator's training are printed and marked with *);
 4. rigid CMA-ES registration of every complete vertebra (T1-L2) with NCC, both views (paper Eq. 4);
 5. landmark RMS before / after, status, confidence and time per vertebra; pictures and JSON in ``--out``.
 The spine model, the ROS nodes and the MCAP recording of the session come with their issues.
@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from .anatomy.labels import sort_cranial_to_caudal
-from .evaluation.separation import landmark_rms, random_starts
+from .evaluation.errors import landmark_rms, random_starts
 
 
 def add_arguments(parser):
@@ -45,17 +45,94 @@ def _patch_montage(targets, initial, fitted):
     return np.vstack(rows)
 
 
+def _summary(params, levels, rows, timings, held_out):
+    """The JSON summary of the demo run."""
+    fitted = np.array([r["fitted_rms_mm"] for r in rows])
+    secs = np.array([r["seconds"] for r in rows])
+    return {
+        "case": params, "levels": levels, "targets": "translator middle channel (shipped weights)",
+        "translator_held_out_levels": held_out,
+        "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
+        "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
+        "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),
+        "median_seconds_per_vertebra": float(np.median(secs)), "timings": timings,
+        "status_counts": {s: sum(r["status"] == s for r in rows) for s in sorted({r["status"] for r in rows})},
+    }
+
+
+def _write_outputs(out, summary, fitted_models, initial_models, xrays, views, montage):
+    """fitted_vertebrae.json, summary.json, the overlays and the patch montage under ``out``."""
+    import cv2
+
+    from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
+    from .geometry.projection import VIEW_NAMES
+    from .phantom.simulate_cli import overlay_picture
+
+    dump_vertebrae([vertebra_record(lv, m.pose, m.landmarks_local) for lv, m in fitted_models.items()],
+                   out / "fitted_vertebrae.json")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    displays = {n: xrays[n].display for n in VIEW_NAMES}
+    cv2.imwrite(str(out / "overlay_initial.png"), overlay_picture(displays, views, initial_models))
+    cv2.imwrite(str(out / "overlay_fitted.png"), overlay_picture(displays, views, fitted_models))
+    cv2.imwrite(str(out / "patches_target_initial_fitted.png"),
+                np.round(255 * np.clip(_patch_montage(*montage), 0, 1)).astype(np.uint8))
+
+
+def _translate(translator, xrays, views, initial_models, seed):
+    """{view: {level: TranslatedPatch}} and a line saying what the translator is and what it never saw."""
+    from .geometry.projection import VIEW_NAMES
+
+    translated = {n: translator.translate(xrays[n].display, n, views[n], initial_models) for n in VIEW_NAMES}
+    meta = translator.metadata[VIEW_NAMES[0]]
+    line = (f"translator: shipped weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches; levels held out "
+            f"of its training: {', '.join(meta['held_out_levels'])} (marked *); this case (seed {seed}) is not "
+            f"a training variant (training seeds {meta['train_seeds'][0]}-{meta['train_seeds'][-1]})")
+    return translated, line
+
+
+def _register_all(case, levels, initial_models, translated, translator, seed):
+    """Rigid NCC registration of every level onto the translated middle channels -> (rows, fitted, montage)."""
+    from .anatomy.vertebra import VertebraModel
+    from .geometry.projection import VIEW_NAMES
+    from .registration import RegistrationConfig, VertebraRegistrar
+
+    held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
+    rows, fitted_models, montage = [], {}, ([], [], [])
+    size = translator.size
+    for lv in levels:
+        gt = case.models[lv]
+        registrar.add_model(lv, gt.mesh, gt.landmarks_local)
+        pviews = [case.views[n].with_patch_transform(translated[n][lv].a, size, size) for n in VIEW_NAMES]
+        targets = np.stack([translated[n][lv].image[1] for n in VIEW_NAMES])  # middle channel
+        initial_pose = initial_models[lv].pose
+        res = registrar.register(lv, pviews, targets, initial_pose)
+        truth = gt.landmarks_world()
+        fitted_models[lv] = VertebraModel(lv, gt.mesh, gt.landmarks_local, res.pose)
+        row = {"level": lv, "held_out_of_training": lv in held_out, "status": res.status.name,
+               "confidence": res.confidence,
+               "initial_rms_mm": landmark_rms(initial_models[lv].landmarks_world(), truth),
+               "fitted_rms_mm": landmark_rms(fitted_models[lv].landmarks_world(), truth),
+               "seconds": res.wall_time_s, "evaluations": res.evaluations}
+        rows.append(row)
+        print(f"{lv:>4}{'*' if lv in held_out else ' '} {row['status']:<15} conf {row['confidence']:.3f}  RMS "
+              f"{row['initial_rms_mm']:5.2f} -> {row['fitted_rms_mm']:5.2f} mm  {row['seconds']:5.2f} s  "
+              f"{row['evaluations']} evals")
+        r = registrar.renderer  # already holds this view set and the mesh
+        montage[0].append(targets)
+        montage[1].append(r.render(lv, initial_pose[None])[0])
+        montage[2].append(r.render(lv, res.pose[None])[0])
+    return rows, fitted_models, montage
+
+
 def run(args):
     import cv2
 
     from .anatomy.vertebra import VertebraModel
-    from .anatomy.vertebra_io import dump_vertebrae, vertebra_record
     from .geometry.pose import pose_vector_to_matrix
     from .geometry.projection import VIEW_NAMES
-    from .phantom.simulate_cli import overlay_picture
     from .phantom.variants import make_variant
     from .phantom.xray import hu_to_mu, simulate_biplanar
-    from .registration import RegistrationConfig, VertebraRegistrar
     from .translation.translator import Translator
 
     out = pathlib.Path(args.out)
@@ -83,62 +160,16 @@ def run(args):
                       for k, lv in enumerate(levels)}
     t0 = time.perf_counter()
     translator = Translator(size=args.patch_size)
-    translated = {n: translator.translate(xrays[n].display, n, views[n], initial_models) for n in VIEW_NAMES}
+    translated, line = _translate(translator, xrays, views, initial_models, args.seed)
     timings["translation_s"] = time.perf_counter() - t0
-    held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
-    print(f"translator: shipped weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches; levels held out "
-          f"of its training: {', '.join(held_out)} (marked *); this case (seed {args.seed}) is not a training "
-          f"variant (training seeds {translator.metadata[VIEW_NAMES[0]]['train_seeds'][0]}-"
-          f"{translator.metadata[VIEW_NAMES[0]]['train_seeds'][-1]})")
+    print(line)
 
-    registrar = VertebraRegistrar(RegistrationConfig(seed=args.seed))
-    rows, fitted_models, montage = [], {}, ([], [], [])
-    t_all = time.perf_counter()
-    for lv in levels:
-        gt = case.models[lv]
-        registrar.add_model(lv, gt.mesh, gt.landmarks_local)
-        size = translator.size
-        pviews = [views[n].with_patch_transform(translated[n][lv].a, size, size) for n in VIEW_NAMES]
-        targets = np.stack([translated[n][lv].image[1] for n in VIEW_NAMES])  # middle channel
-        initial_pose = initial_models[lv].pose
-        res = registrar.register(lv, pviews, targets, initial_pose)
-        truth = gt.landmarks_world()
-        fitted_models[lv] = VertebraModel(lv, gt.mesh, gt.landmarks_local, res.pose)
-        row = {"level": lv, "held_out_of_training": lv in held_out, "status": res.status.name,
-               "confidence": res.confidence,
-               "initial_rms_mm": landmark_rms(initial_models[lv].landmarks_world(), truth),
-               "fitted_rms_mm": landmark_rms(fitted_models[lv].landmarks_world(), truth),
-               "seconds": res.wall_time_s, "evaluations": res.evaluations}
-        rows.append(row)
-        print(f"{lv:>4}{'*' if lv in held_out else ' '} {row['status']:<15} conf {row['confidence']:.3f}  RMS "
-              f"{row['initial_rms_mm']:5.2f} -> {row['fitted_rms_mm']:5.2f} mm  {row['seconds']:5.2f} s  "
-              f"{row['evaluations']} evals")
-        r = registrar.renderer  # already holds this view set and the mesh
-        montage[0].append(targets)
-        montage[1].append(r.render(lv, initial_pose[None])[0])
-        montage[2].append(r.render(lv, res.pose[None])[0])
-    timings["registration_total_s"] = time.perf_counter() - t_all
+    t0 = time.perf_counter()
+    rows, fitted_models, montage = _register_all(case, levels, initial_models, translated, translator, args.seed)
+    timings["registration_total_s"] = time.perf_counter() - t0
 
-    fitted = np.array([r["fitted_rms_mm"] for r in rows])
-    secs = np.array([r["seconds"] for r in rows])
-    summary = {
-        "case": case.params, "levels": levels, "targets": "translator middle channel (shipped weights)",
-        "translator_held_out_levels": held_out,
-        "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
-        "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
-        "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),
-        "median_seconds_per_vertebra": float(np.median(secs)), "timings": timings,
-        "status_counts": {s: sum(r["status"] == s for r in rows) for s in sorted({r["status"] for r in rows})},
-    }
-    dump_vertebrae([vertebra_record(lv, m.pose, m.landmarks_local) for lv, m in fitted_models.items()],
-                   out / "fitted_vertebrae.json")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    displays = {n: xrays[n].display for n in VIEW_NAMES}
-    cv2.imwrite(str(out / "overlay_initial.png"), overlay_picture(displays, views, initial_models))
-    cv2.imwrite(str(out / "overlay_fitted.png"), overlay_picture(displays, views, fitted_models))
-    cv2.imwrite(str(out / "patches_target_initial_fitted.png"),
-                np.round(255 * np.clip(_patch_montage(*montage), 0, 1))
-                .astype(np.uint8))
+    summary = _summary(case.params, levels, rows, timings, translator.metadata[VIEW_NAMES[0]]["held_out_levels"])
+    _write_outputs(out, summary, fitted_models, initial_models, xrays, views, montage)
     print(f"landmark RMS over {len(levels)} vertebrae: {summary['landmark_rms_mm_overall']:.2f} mm "
           f"(mean {summary['mean_landmark_rms_mm']:.2f} mm); median {summary['median_seconds_per_vertebra']:.2f} s "
           f"per vertebra, {timings['registration_total_s']:.1f} s for the spine; statuses {summary['status_counts']}")

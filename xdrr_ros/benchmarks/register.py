@@ -20,20 +20,21 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
-from ..evaluation.separation import landmark_rms
+from ..evaluation.errors import landmark_rms
 from ..registration import RegistrationConfig, add_registration_object, register
 
 
 def _case(level, synthetic):
     if synthetic:
-        from ..evaluation.synthetic import biplanar_views, synthetic_vertebra, world_pose
+        from ..drr.synthetic import ap_lat_views
+        from ..evaluation.synthetic import synthetic_vertebra, world_pose
 
         m = synthetic_vertebra(level)
         m.pose = world_pose()
-        return m, biplanar_views(size=1024, pixel_mm=0.25), "synthetic"
-    from ..evaluation._phantom_adapter import load_phantom_case
+        return m, ap_lat_views(size=1024, field_mm=256.0), "synthetic"
+    from ..evaluation.cases import phantom_case
 
-    case = load_phantom_case([level])
+    case = phantom_case([level])
     return case.vertebrae[level], case.views, case.source
 
 

@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from .separation import METRICS, SUCCESS_MM, landmark_rms, random_starts
+from ..similarity import METRICS
+from .errors import SUCCESS_MM, landmark_rms, random_starts
 
 TARGETS = ("xray", "translated")
 
