@@ -46,7 +46,8 @@ setup(
     # the Python runtime dependencies (package.xml declares the same for rosdep; test_dependencies.py checks
     # both against the imports); versions are pinned in requirements.txt
     install_requires=["setuptools", "numpy", "scipy", "opencv-python-headless", "scikit-image", "matplotlib",
-                      "trimesh", "fast-simplification", "PyYAML", "torch", "moderngl", "cma", "nibabel"],
+                      "trimesh", "fast-simplification", "PyYAML", "torch", "moderngl", "cma", "nibabel",
+                      "tqdm"],
     zip_safe=False,
     maintainer="xdrr_ros authors",
     maintainer_email="xdrr_ros@example.org",

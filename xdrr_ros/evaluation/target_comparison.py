@@ -86,9 +86,10 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
                                           "metric": metric, "rms_mm": landmark_rms(res.landmarks_world, truth),
                                           "status": res.status.name, "confidence": res.confidence,
                                           "seconds": res.wall_time_s})
-            progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: " + "  ".join(
-                f"{t}/NCC {np.mean([r['rms_mm'] for r in per_trial if r['level'] == lv and r['variant'] == d.seed and r['target'] == t and r['metric'] == 'NCC']):.2f} mm"
-                for t in TARGETS if "NCC" in metrics))
+            done = [r for r in per_trial if r["level"] == lv and r["variant"] == d.seed and r["metric"] == "NCC"]
+            progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: NCC " + "  ".join(
+                f"{t} {np.mean([r['rms_mm'] for r in done if r['target'] == t]):.2f} mm" for t in TARGETS
+                if done))
     return _document(per_trial, levels, metrics, trials, seed, [d.seed for d in data], uncertainty,
                      time.perf_counter() - t0)
 
