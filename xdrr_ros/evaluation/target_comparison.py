@@ -53,7 +53,7 @@ def _targets(translator, displays, views, model, uncertainty):
 
 
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
-                          progress=print):
+                          targets=TARGETS, progress=print):
     """The Table III document (see module doc)."""
     from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
@@ -77,8 +77,9 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
             truth = gt.landmarks_world()
             for k, dv in enumerate(starts):
                 init = VertebraModel(lv, gt.mesh, gt.landmarks_local, gt.pose @ pose_vector_to_matrix(dv))
-                for target, (pviews, images, weights) in _targets(translator, displays, d.views, init,
-                                                                  uncertainty).items():
+                cases = _targets(translator, displays, d.views, init, uncertainty)
+                for target in targets:
+                    pviews, images, weights = cases[target]
                     for metric in metrics:
                         res = registrar.register(name, pviews, images, init.pose, weights=weights, metric=metric,
                                                  seed=seed * 1000 + k)
@@ -88,15 +89,15 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
                                           "seconds": res.wall_time_s})
             done = [r for r in per_trial if r["level"] == lv and r["variant"] == d.seed and r["metric"] == "NCC"]
             progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: NCC " + "  ".join(
-                f"{t} {np.mean([r['rms_mm'] for r in done if r['target'] == t]):.2f} mm" for t in TARGETS
+                f"{t} {np.mean([r['rms_mm'] for r in done if r['target'] == t]):.2f} mm" for t in targets
                 if done))
-    return _document(per_trial, levels, metrics, trials, seed, [d.seed for d in data], uncertainty,
+    return _document(per_trial, levels, metrics, targets, trials, seed, [d.seed for d in data], uncertainty,
                      time.perf_counter() - t0)
 
 
-def _document(per_trial, levels, metrics, trials, seed, seeds, uncertainty, seconds):
+def _document(per_trial, levels, metrics, targets, trials, seed, seeds, uncertainty, seconds):
     rows = []
-    for target in TARGETS:
+    for target in targets:
         for metric in metrics:
             for lv in levels:
                 sel = [r for r in per_trial if r["target"] == target and r["metric"] == metric and r["level"] == lv]
@@ -111,11 +112,12 @@ def _document(per_trial, levels, metrics, trials, seed, seeds, uncertainty, seco
         "experiment": "paper Table III: X-ray vs translated DRR target (rigid, landmark RMS)",
         "variant_seeds": seeds, "levels": levels, "metrics": list(metrics), "trials": trials, "seed": seed,
         "uncertainty_passes": uncertainty, "success_threshold_mm": SUCCESS_MM, "rows": rows,
-        "mean_rms_mm": {t: {m: float(np.mean([r["rms_mm"] for r in sel(t, m)])) for m in metrics} for t in TARGETS},
+        "targets": list(targets),
+        "mean_rms_mm": {t: {m: float(np.mean([r["rms_mm"] for r in sel(t, m)])) for m in metrics} for t in targets},
         "success_rate": {t: {m: float(np.mean([r["rms_mm"] < SUCCESS_MM for r in sel(t, m)])) for m in metrics}
-                         for t in TARGETS},
+                         for t in targets},
         "ok_above_2mm": {t: {m: int(sum(r["status"] == "OK" and r["rms_mm"] >= SUCCESS_MM for r in sel(t, m)))
-                             for m in metrics} for t in TARGETS},
+                             for m in metrics} for t in targets},
         "wall_seconds": seconds, "per_trial": per_trial,
     }
 
@@ -127,8 +129,9 @@ def box_plot(doc, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(TARGETS), figsize=(11, 3.8))
-    for ax, target in zip(axes, TARGETS):
+    targets = doc["targets"]
+    fig, axes = plt.subplots(1, len(targets), figsize=(5.5 * len(targets), 3.8), squeeze=False)
+    for ax, target in zip(axes[0], targets):
         data = [[r["rms_mm"] for r in doc["per_trial"] if r["target"] == target and r["metric"] == m]
                 for m in doc["metrics"]]
         ax.boxplot(data, tick_labels=doc["metrics"])
@@ -147,6 +150,7 @@ def add_arguments(parser):
     parser.add_argument("--variants", type=int, default=2, help="held-out phantom variants (default 2)")
     parser.add_argument("--levels", default="", help="comma-separated levels (default: the held-out levels)")
     parser.add_argument("--metrics", default=",".join(METRICS), help="comma-separated metrics")
+    parser.add_argument("--targets", default=",".join(TARGETS), help="comma-separated targets (xray, translated)")
     parser.add_argument("--uncertainty", type=int, default=0,
                         help="dropout passes for uncertainty weights on the translated target (default 0: none)")
     parser.add_argument("--json", required=True, help="output JSON path (a box plot is written beside it)")
@@ -154,13 +158,14 @@ def add_arguments(parser):
 
 def run(args):
     metrics = [m.strip().upper() for m in args.metrics.split(",") if m.strip()]
-    bad = [m for m in metrics if m not in METRICS]
-    if bad or args.trials < 1 or args.variants < 1 or args.uncertainty < 0:
-        raise SystemExit(f"xdrr evaluate target: invalid arguments (metrics {bad}, trials >= 1, variants >= 1)")
+    targets = [t.strip() for t in args.targets.split(",") if t.strip()]
+    bad = [m for m in metrics if m not in METRICS] + [t for t in targets if t not in TARGETS]
+    if bad or not targets or args.trials < 1 or args.variants < 1 or args.uncertainty < 0:
+        raise SystemExit(f"xdrr evaluate target: invalid arguments ({bad}; trials >= 1, variants >= 1)")
     levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] or None
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
-    doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty)
+    doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty, targets)
     out.write_text(json.dumps(doc, indent=1))
     box_plot(doc, out.with_suffix(".boxplot.png"))
     print(json.dumps({"mean_rms_mm": doc["mean_rms_mm"], "success_rate": doc["success_rate"],

@@ -3,9 +3,10 @@
 vertebra a 3-channel DRR-like patch (superior / middle / inferior, mm) with its patch transform.
 
 Weights live in the package (``xdrr_ros/translation/weights/translator_<view>.pt``: the generator's
-float16 state, its architecture and metadata: split, patch size, training command, date); nothing is
-fetched at run time. :class:`TranslatorWeightsError` says clearly when a file is missing or does not match
-the requested view or patch size.
+float16 state, its architecture and metadata: split, patch size, training command, date), or in the folder
+``$XDRR_TRANSLATOR_WEIGHTS`` names (weights trained on another CT); nothing is fetched at run time.
+:class:`TranslatorWeightsError` says clearly when a file is missing or does not match the requested view or
+patch size.
 
 Deterministic by default (eval mode: no dropout; instance normalisation has no running statistics), so the
 same input gives bit-identical output. ``uncertainty_passes = K > 0`` adds K stochastic passes with only the
@@ -15,6 +16,7 @@ deterministic prediction (the paper's future work; ``DrrPatch.uncertainty``).
 from __future__ import annotations
 
 import datetime
+import os
 import pathlib
 from dataclasses import dataclass
 
@@ -43,8 +45,10 @@ class TranslatedPatch:
 
 
 def weights_path(view, weights_dir=None):
-    """Path of one view's weights file."""
-    return pathlib.Path(weights_dir or WEIGHTS_DIR) / f"translator_{view}.pt"
+    """Path of one view's weights file in ``weights_dir``, else ``$XDRR_TRANSLATOR_WEIGHTS`` (a folder of
+    weights trained on another CT), else the shipped ones."""
+    folder = weights_dir or os.environ.get("XDRR_TRANSLATOR_WEIGHTS") or WEIGHTS_DIR
+    return pathlib.Path(folder) / f"translator_{view}.pt"
 
 
 def export_weights(generator, view, path, metadata):
