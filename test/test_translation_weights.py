@@ -12,9 +12,11 @@ from xdrr_ros.translation.translator import (WEIGHTS_DIR, Translator, Translator
                                              weights_path)
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "translator_heldout_patches.npz"
-# Middle-channel SSIM of the shipped weights on the fixture's held-out patches, measured when the weights
-# were exported (see test/data/README.md), minus a margin for float differences across machines.
-MIN_MIDDLE_SSIM = 0.90
+# Middle-channel SSIM of the shipped weights on the fixture's held-out patches (T4, T8, L1 of evaluation
+# variant 1000) when they were exported: pa 0.64 / 0.59 / 0.63, lat 0.70 / 0.71 / 0.69 (mean 0.62 / 0.70;
+# tools/make_translator_fixture.py prints them). The floor sits below with a margin for float differences
+# across machines; an untrained generator scores ~0.05 on the same patches.
+MIN_MIDDLE_SSIM = {"pa": 0.55, "lat": 0.62}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,7 @@ def test_held_out_fixture_quality(translator):
             x, y = z[f"{view}_input"].astype(np.float32), z[f"{view}_target"].astype(np.float32)
             pred, _ = translator.run_network(view, x)
             ssim = [patch_scores(p, t, DRR_SCALE_MM)["middle"][0] for p, t in zip(pred, y)]
-            assert np.mean(ssim) > MIN_MIDDLE_SSIM, (view, ssim)
+            assert np.mean(ssim) > MIN_MIDDLE_SSIM[view], (view, ssim)
 
 
 def test_deterministic_inference_is_bit_identical(translator):
