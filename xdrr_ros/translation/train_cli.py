@@ -25,6 +25,8 @@ def add_arguments(parser):
     parser.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    parser.add_argument("--gan-weight", type=float, default=1.0, help="adversarial loss weight (0: L1 only)")
+    parser.add_argument("--init-from", help="start the generator from this run folder's best.pt (fine-tuning)")
     parser.add_argument("--train-variants", type=int, default=0,
                         help="use only the first N training variants (default: all)")
     parser.add_argument("--out", help="run folder (default: <cache>/translator_runs/<view>-<size>-<ngf>)")
@@ -58,7 +60,8 @@ def run(args):
 
         use_ct_files(args.ct, args.labels)
     config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, batch=args.batch,
-                         iterations=args.iterations, seed=args.seed, threads=args.threads)
+                         iterations=args.iterations, seed=args.seed, threads=args.threads,
+                         gan_weight=args.gan_weight)
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
     seeds = ds.TRAIN_SEEDS[:args.train_variants or None]
     progress = not args.no_progress
@@ -69,7 +72,8 @@ def run(args):
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, seed=args.seed,
                              render_threads=args.threads or None)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed)
-    run_dir = train(config, sampler, val_x, val_y, out, progress=progress)
+    init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
+    run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
     if args.export:
         best = torch.load(run_dir / "best.pt", weights_only=False)
@@ -80,7 +84,8 @@ def run(args):
                 "train_seeds": list(seeds), "validation_seeds": list(ds.VALIDATION_SEEDS),
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
-                "iterations": args.iterations, "data_version": ds.DATA_VERSION,
+                "iterations": args.iterations, "gan_weight": args.gan_weight, "init_from": args.init_from,
+                "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
                 "trained": datetime.date.today().isoformat()}

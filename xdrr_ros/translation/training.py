@@ -36,6 +36,7 @@ class TrainConfig:
     lr: float = 2e-4
     beta1: float = 0.5
     l1_weight: float = 100.0
+    gan_weight: float = 1.0   # 0: L1 only (the discriminator is not trained)
     validate_every: int = 250
     seed: int = 0
     threads: int = 0          # torch threads; 0: all cores
@@ -102,6 +103,12 @@ class _Run:
         import torch.nn.functional as F
 
         fake = self.g(x)
+        if not config.gan_weight:
+            self.opt_g.zero_grad(set_to_none=True)
+            loss_l1 = F.l1_loss(fake, y)
+            (config.l1_weight * loss_l1).backward()
+            self.opt_g.step()
+            return float(loss_l1.detach()), 0.0, 0.0
         self.opt_d.zero_grad(set_to_none=True)
         real_logit, fake_logit = self.d(x, y), self.d(x, fake.detach())
         loss_d = 0.5 * (F.binary_cross_entropy_with_logits(real_logit, torch.ones_like(real_logit))
@@ -112,9 +119,9 @@ class _Run:
         logit = self.d(x, fake)
         loss_gan = F.binary_cross_entropy_with_logits(logit, torch.ones_like(logit))
         loss_l1 = F.l1_loss(fake, y)
-        (loss_gan + config.l1_weight * loss_l1).backward()
+        (config.gan_weight * loss_gan + config.l1_weight * loss_l1).backward()
         self.opt_g.step()
-        return float(loss_l1), float(loss_gan), float(loss_d)
+        return float(loss_l1.detach()), float(loss_gan.detach()), float(loss_d.detach())
 
 
 def validation_l1_mm(generator, inputs, targets, batch=16):
@@ -153,9 +160,10 @@ def plot_history(history, path):
     plt.close(fig)
 
 
-def train(config, sampler, val_inputs, val_targets, out_dir, progress=True):
+def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init_generator=None):
     """Train (or resume) a run in ``out_dir`` -> the run folder's path. ``sampler``: a PairSampler of the
-    training pairs (its generator is part of the checkpoint), ``val_*``: a fixed validation set (mm)."""
+    training pairs (its generator is part of the checkpoint), ``val_*``: a fixed validation set (mm),
+    ``init_generator``: a generator state to start from (fine-tuning; ignored when resuming)."""
     import torch
     from tqdm import tqdm
 
@@ -167,6 +175,8 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True):
     ckpt = out / "checkpoint.pt"
     if ckpt.exists():
         run.load(torch.load(ckpt, weights_only=False), sampler.rng)
+    elif init_generator is not None:
+        run.g.load_state_dict(init_generator)
     window = []
     bar = tqdm(total=config.iterations, initial=run.iteration, desc=f"train {config.view}", disable=not progress)
     t0 = time.perf_counter()
