@@ -1,0 +1,107 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Spine model: clinical measures, robust fit / regularisation, initialisation and triangulation, with
+known answers (seeded)."""
+import numpy as np
+import pytest
+
+from xdrr_ros.anatomy.vertebra import VertebraModel
+from xdrr_ros.drr.synthetic import ap_lat_views
+from xdrr_ros.evaluation.synthetic import synthetic_vertebra
+from xdrr_ros.spine import (clinical_measures, cobb_angles, confidence_weight, regularise, spine_statistics,
+                            triangulate)
+from xdrr_ros.spine.synthetic import synthetic_spine
+
+LEVELS = [f"T{i}" for i in range(1, 13)] + ["L1", "L2"]
+
+
+def _deformity(cobb, apex="T8", half_span=2):
+    """Frontal tilts (phantom profile: end vertebrae apex -+ half_span at -+ cobb / 2, zero from 2 spans)."""
+    a = LEVELS.index(apex)
+    out = []
+    for i in range(len(LEVELS)):
+        ds = i - a
+        out.append(0.5 * cobb * np.sin(np.pi * -ds / (2 * half_span)) if abs(ds) <= 2 * half_span else 0.0)
+    return out
+
+
+def test_synthetic_spine_gives_back_cobb_kyphosis_lordosis_and_avr():
+    rng = np.random.default_rng(4)
+    frontal = _deformity(38.0)                                   # Cobb 38 between T6 and T10
+    kyph = 42.0                                                  # T1 -> T12 sagittal tilt goes +21 -> -21
+    sagittal = list(np.linspace(kyph / 2, -kyph / 2, 12)) + [-15.0, -3.0]   # lordosis L1-L2 = 12
+    axial = rng.uniform(-15, 15, len(LEVELS))
+    m = clinical_measures(synthetic_spine(LEVELS, frontal, sagittal, axial))
+    main = m.cobb_angles[0]
+    assert main.angle_deg == pytest.approx(38.0, abs=0.5)
+    assert (main.superior_end_vertebra, main.inferior_end_vertebra) == ("T6", "T10")
+    assert m.kyphosis_t1_t12 == pytest.approx(kyph, abs=0.5)
+    assert m.kyphosis_t4_t12 == pytest.approx(sagittal[3] - sagittal[11], abs=0.5)
+    assert m.lordosis == pytest.approx(12.0, abs=0.5) and m.lordosis_levels == ("L1", "L2")
+    np.testing.assert_allclose([m.axial_rotation[lv] for lv in LEVELS], axial, atol=0.5)
+
+
+def test_cobb_end_vertebrae_ignore_small_wiggles_and_find_two_curves():
+    tilt = {"T1": 0.0, "T2": 1.0, "T3": 0.5, "T4": 10.0, "T5": 20.0, "T6": 5.0, "T7": -10.0, "T8": -12.0,
+            "T9": -11.0, "T10": 3.0}
+    curves = cobb_angles(tilt, min_cobb_deg=5.0)
+    assert [(c.superior_end_vertebra, c.inferior_end_vertebra) for c in curves] == [
+        ("T5", "T8"), ("T1", "T5"), ("T8", "T10")]
+    assert curves[0].angle_deg == pytest.approx(32.0)
+    assert cobb_angles({"T1": 0.0, "T2": 2.0, "T3": 1.0}) == []
+
+
+def _chain(n=8, seed=0):
+    """A synthetic spine of n synthetic vertebrae (poses with a curve) and its statistics (its own poses as
+    the template: the truth sits at the prior's mean)."""
+    labels = LEVELS[:n]
+    rng = np.random.default_rng(seed)
+    poses = synthetic_spine(labels, rng.uniform(-6, 6, n), np.linspace(10, -10, n), rng.uniform(-5, 5, n))
+    v = synthetic_vertebra()
+    models = {lv: VertebraModel(lv, v.mesh, v.landmarks_local, poses[lv]) for lv in labels}
+    return models, spine_statistics(models)
+
+
+def test_low_confidence_outlier_is_pulled_to_its_neighbours_confident_ones_barely_move():
+    truth, stats = _chain()
+    rng = np.random.default_rng(1)
+    observed, weights = {}, {}
+    for lv, m in truth.items():
+        pose = m.pose.copy()
+        pose[:3, 3] += rng.normal(0, 0.2, 3)                      # small registration noise
+        observed[lv] = VertebraModel(lv, m.mesh, m.landmarks_local, pose)
+        weights[lv] = confidence_weight(0, 0.97)                  # OK
+    bad = "T5"
+    observed[bad].pose[:3, 3] += [10.0, 0.0, 0.0]                 # displaced by 10 mm
+    weights[bad] = confidence_weight(1, 0.5)                      # LOW_CONFIDENCE
+    prediction = stats.predict({lv: observed[lv].pose for lv in truth if lv != bad}, bad)
+    reg = regularise(stats, observed, weights)
+
+    def rms(a, b):
+        return float(np.sqrt(((a - b) ** 2).sum(-1).mean()))
+
+    back = rms(reg.models[bad].landmarks_world(), truth[bad].landmarks_world())
+    assert back < 1.5, back            # from 10 mm: the remaining pull of its small data weight
+    assert rms(reg.models[bad].pose[:3, 3][None], prediction[:3, 3][None]) < 1.5
+    assert reg.corrected == [bad] and reg.correction_mm[bad] > 8.0
+    for lv in truth:
+        if lv != bad:
+            assert reg.correction_mm[lv] < 0.3, (lv, reg.correction_mm[lv])
+
+
+def test_confidence_weights_follow_the_status():
+    assert confidence_weight(0, 0.9) == pytest.approx(0.81)
+    assert confidence_weight(1, 0.9) == pytest.approx(0.081)
+    assert confidence_weight(2, 0.9) == pytest.approx(1e-3) and confidence_weight(3, 0.9) == 0.0
+
+
+def test_triangulation_recovers_points_and_reports_residuals():
+    views = ap_lat_views(512, 200.0)
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-40, 40, (5, 3))
+    picks = [v.project(pts) for v in views]
+    tri = triangulate(views, picks)
+    np.testing.assert_allclose(tri.points, pts, atol=1e-6)
+    assert np.all(tri.residual_px < 1e-6) and np.all(tri.ray_gap_mm < 1e-6)
+    off = [picks[0], picks[1] + [0.0, 3.0]]                       # v disagrees by 3 px in the lateral view
+    tri = triangulate(views, off)
+    assert np.all(tri.residual_px > 0.5) and np.all(tri.ray_gap_mm > 0.5)

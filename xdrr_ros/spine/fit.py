@@ -1,0 +1,159 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Robust least-squares fit of the spine model to what is known: body centres and/or full landmarks, each
+vertebra with a confidence weight.
+
+Unknowns: per vertebra a rigid correction (rotation vector w in world, degrees; translation t, mm) about its
+starting body centre c0: ``T = [Exp(w) R0 s, c0 + t]`` (scale s and shape kept). Residuals, each in SD units:
+
+* landmarks: ``sqrt(q h) (c + Exp(w) (P0 - c0) - P_obs) / sigma_landmark`` (P0 = the vertebra's landmarks at
+  its starting pose), centres: ``sqrt(q h) (c - c_obs) / sigma_centre``; q = the caller's confidence weight,
+  h = the robust weight below;
+* the spine prior per consecutive pair: the relative transform against the template's mean
+  (:class:`~xdrr_ros.spine.model.SpineStatistics`): rotation vector of ``M^-1 T_i^-1 T_i+1`` over the
+  rotation SD, relative translation over the translation SD;
+* weak anchors to the start (``anchor_mm``, ``anchor_deg``) so that a vertebra without data stays defined.
+
+Robustness: iteratively reweighted least squares: after each solve the data weight of a vertebra whose RMS
+data residual r exceeds ``huber_k`` sigma is multiplied by ``huber_k sigma / r`` (Huber), ``robust_iterations``
+times (scipy ``least_squares``, trust region, sparse finite-difference Jacobian).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+from scipy.spatial.transform import Rotation
+
+from .model import relative_transform, rigid_parts
+
+
+@dataclass
+class SpineFit:
+    """Fitted poses ``{label: 4x4}``, the robust weight h per vertebra, its RMS data residual (mm) and the
+    solver's evaluation count."""
+
+    poses: dict
+    robust_weights: dict
+    residual_mm: dict
+    evaluations: int
+
+
+class _Problem:
+    """Residuals of the fit over the labels ``levels`` (consecutive subset of the statistics' levels)."""
+
+    def __init__(self, stats, levels, poses, landmarks, centres, sigmas):
+        self.stats, self.levels, self.sigmas = stats, list(levels), sigmas
+        parts = [rigid_parts(poses[lv]) for lv in self.levels]
+        self.r0 = np.array([p[0] for p in parts])
+        self.c0 = np.array([p[1] for p in parts])
+        self.s = np.array([p[2] for p in parts])
+        self.landmarks = {i: (np.asarray(landmarks[lv][0], float), np.asarray(landmarks[lv][1], float))
+                          for i, lv in enumerate(self.levels) if landmarks and lv in landmarks}
+        self.centres = {i: np.asarray(centres[lv], float) for i, lv in enumerate(self.levels)
+                        if centres and lv in centres}
+        self.pairs = [(i, i + 1, stats.pair_index(a, b)) for i, (a, b) in enumerate(zip(self.levels, self.levels[1:]))
+                      if stats.pair_index(a, b) is not None]
+        self.data_weight = np.ones(len(self.levels))
+
+    def poses(self, x):
+        """Rigid rotations (n, 3, 3) and centres (n, 3) at the unknowns x (6n,)."""
+        x = x.reshape(-1, 6)
+        rot = Rotation.from_rotvec(np.deg2rad(x[:, :3])).as_matrix() @ self.r0
+        return rot, self.c0 + x[:, 3:]
+
+    def _data(self, rot, c, x):
+        out = []
+        for i, (p0, obs) in self.landmarks.items():
+            model = c[i] + (rot[i] @ self.r0[i].T @ (p0 - self.c0[i]).T).T
+            out.append(np.sqrt(self.data_weight[i]) * (model - obs).ravel() / self.sigmas["landmark"])
+        for i, obs in self.centres.items():
+            out.append(np.sqrt(self.data_weight[i]) * (c[i] - obs) / self.sigmas["centre"])
+        return out
+
+    def _prior(self, rot, c):
+        out = []
+        for i, j, k in self.pairs:
+            ti, tj = np.eye(4), np.eye(4)
+            ti[:3, :3], ti[:3, 3] = rot[i] * self.s[i], c[i]
+            tj[:3, :3], tj[:3, 3] = rot[j] * self.s[j], c[j]
+            rel = relative_transform(ti, tj)
+            mean = self.stats.mean_relative[k]
+            drot = Rotation.from_matrix(mean[:3, :3].T @ rel[:3, :3]).as_rotvec(degrees=True)
+            out.append(drot / self.stats.rotation_sd_deg[k])
+            out.append((rel[:3, 3] - mean[:3, 3]) / self.stats.translation_sd_mm[k])
+        return out
+
+    def residuals(self, x):
+        """All residuals (SD units) at x."""
+        rot, c = self.poses(x)
+        xr = x.reshape(-1, 6)
+        anchors = [xr[:, 3:].ravel() / self.sigmas["anchor_mm"], xr[:, :3].ravel() / self.sigmas["anchor_deg"]]
+        return np.concatenate(self._data(rot, c, x) + self._prior(rot, c) + anchors)
+
+    def sparsity(self):
+        """Jacobian sparsity pattern (residual rows x 6n unknowns)."""
+        blocks = [(12, [i]) for i in self.landmarks] + [(3, [i]) for i in self.centres]
+        blocks += [(6, [i, j]) for i, j, _ in self.pairs]
+        n = len(self.levels)
+        rows = sum(b[0] for b in blocks) + 6 * n
+        pattern = lil_matrix((rows, 6 * n), dtype=int)
+        r = 0
+        for size, idx in blocks:
+            for i in idx:
+                pattern[r:r + size, 6 * i:6 * i + 6] = 1
+            r += size
+        for i in range(n):  # anchors: translations then rotations
+            pattern[r + 3 * i:r + 3 * i + 3, 6 * i + 3:6 * i + 6] = 1
+            pattern[r + 3 * n + 3 * i:r + 3 * n + 3 * i + 3, 6 * i:6 * i + 3] = 1
+        return pattern
+
+    def data_rms_mm(self, x):
+        """{index: RMS data distance (mm)} at x."""
+        rot, c = self.poses(x)
+        out = {}
+        for i, (p0, obs) in self.landmarks.items():
+            model = c[i] + (rot[i] @ self.r0[i].T @ (p0 - self.c0[i]).T).T
+            out[i] = float(np.sqrt(((model - obs) ** 2).sum(-1).mean()))
+        for i, obs in self.centres.items():
+            out[i] = float(np.linalg.norm(c[i] - obs)) if i not in out else out[i]
+        return out
+
+
+def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_landmark_mm=1.0,
+              sigma_centre_mm=1.5, anchor_mm=20.0, anchor_deg=20.0, robust_iterations=3, huber_k=2.5):
+    """Fit the spine model (see module doc) -> :class:`SpineFit`.
+
+    ``poses`` {label: 4x4 start pose} (the labels fitted, a consecutive run of ``stats.levels``);
+    ``landmarks`` {label: (P0 (4, 3) the model's landmarks in world at its start pose, P_obs (4, 3))};
+    ``centres`` {label: observed body centre (3,)}; ``weights`` {label: confidence weight >= 0} (default 1)."""
+    levels = [lv for lv in stats.levels if lv in poses]
+    sigmas = {"landmark": sigma_landmark_mm, "centre": sigma_centre_mm, "anchor_mm": anchor_mm,
+              "anchor_deg": anchor_deg}
+    prob = _Problem(stats, levels, poses, landmarks, centres, sigmas)
+    q = np.array([max(float((weights or {}).get(lv, 1.0)), 0.0) for lv in levels])
+    h = np.ones(len(levels))
+    x, nfev, pattern = np.zeros(6 * len(levels)), 0, prob.sparsity()
+    sigma = sigma_landmark_mm if prob.landmarks else sigma_centre_mm
+    for _ in range(max(1, int(robust_iterations))):
+        prob.data_weight = q * h
+        sol = least_squares(prob.residuals, x, jac_sparsity=pattern, method="trf", x_scale=1.0, xtol=1e-8)
+        x, nfev = sol.x, nfev + sol.nfev
+        r = prob.data_rms_mm(x)
+        h_new = np.ones(len(levels))
+        for i, ri in r.items():
+            if ri > huber_k * sigma:
+                h_new[i] = huber_k * sigma / ri
+        if np.allclose(h_new, h, atol=1e-3):
+            break
+        h = h_new
+    rot, c = prob.poses(x)
+    out = {}
+    for i, lv in enumerate(levels):
+        t = np.eye(4)
+        t[:3, :3], t[:3, 3] = rot[i] * prob.s[i], c[i]
+        out[lv] = t
+    r = prob.data_rms_mm(x)
+    return SpineFit(out, {lv: float(h[i]) for i, lv in enumerate(levels)},
+                    {lv: r.get(i, float("nan")) for i, lv in enumerate(levels)}, int(nfev))

@@ -1,0 +1,60 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Regularisation after registration: the spine model fitted to all registered landmarks, weighted by each
+vertebra's confidence, so a failed or low-confidence vertebra is pulled to where its neighbours say it is.
+
+Confidence weight q (:func:`confidence_weight`): OK -> confidence^2, LOW_CONFIDENCE -> 0.1 confidence^2,
+FAILED -> 1e-3, SKIPPED -> 0 (prior only). Each vertebra moves rigidly about its body centre; its registered
+shape and scale are kept. A vertebra is reported as corrected when its landmarks moved by more than
+``corrected_mm`` (RMS) from the registration.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..anatomy.vertebra import VertebraModel
+from ..registration.result import RegistrationStatus
+from .fit import fit_spine
+
+
+@dataclass
+class Regularisation:
+    """The regularised models {label: VertebraModel}, the landmark RMS move per vertebra (mm), the labels
+    corrected (moved > threshold), the weights used and the robust weights of the fit."""
+
+    models: dict
+    correction_mm: dict
+    corrected: list
+    weights: dict
+    robust_weights: dict
+
+    def to_dict(self):
+        """JSON-ready summary."""
+        return {"correction_mm": self.correction_mm, "corrected": self.corrected, "weights": self.weights,
+                "robust_weights": self.robust_weights}
+
+
+def confidence_weight(status, confidence):
+    """Data weight of a registered vertebra (module doc)."""
+    status = RegistrationStatus(int(status))
+    c = float(np.clip(confidence, 0.0, 1.0))
+    return {RegistrationStatus.OK: c * c, RegistrationStatus.LOW_CONFIDENCE: 0.1 * c * c,
+            RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
+
+
+def regularise(stats, models, weights, sigma_landmark_mm=1.0, corrected_mm=1.0, **fit_kw):
+    """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
+    (:func:`confidence_weight`) -> :class:`Regularisation`."""
+    poses = {lv: m.pose for lv, m in models.items()}
+    observed = {lv: m.landmarks_world() for lv, m in models.items()}
+    landmarks = {lv: (observed[lv], observed[lv]) for lv, w in weights.items() if lv in models and w > 0}
+    fit = fit_spine(stats, poses, landmarks=landmarks, weights=weights, sigma_landmark_mm=sigma_landmark_mm,
+                    **fit_kw)
+    out, moved = {}, {}
+    for lv, pose in fit.poses.items():
+        m = models[lv]
+        out[lv] = VertebraModel(lv, m.mesh, m.landmarks_local, pose, m.shape_coefficients)
+        moved[lv] = float(np.sqrt(((out[lv].landmarks_world() - observed[lv]) ** 2).sum(-1).mean()))
+    corrected = [lv for lv in stats.levels if moved.get(lv, 0.0) > corrected_mm]
+    return Regularisation(out, moved, corrected, {lv: float(w) for lv, w in weights.items()}, fit.robust_weights)
