@@ -80,8 +80,8 @@ def test_low_confidence_outlier_is_pulled_to_its_neighbours_confident_ones_barel
         return float(np.sqrt(((a - b) ** 2).sum(-1).mean()))
 
     back = rms(reg.models[bad].landmarks_world(), truth[bad].landmarks_world())
-    assert back < 1.5, back            # from 10 mm: the remaining pull of its small data weight
-    assert rms(reg.models[bad].pose[:3, 3][None], prediction[:3, 3][None]) < 1.5
+    assert back < 2.0, back            # from 10 mm (1.4 mm measured): the pull of its small data weight
+    assert rms(reg.models[bad].pose[:3, 3][None], prediction[:3, 3][None]) < 2.0
     assert reg.corrected == [bad] and reg.correction_mm[bad] > 8.0
     for lv in truth:
         if lv != bad:

@@ -20,6 +20,7 @@ COMMANDS = {
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
     ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),
     ("evaluate", "target"): ("xdrr_ros.evaluation.target_comparison", "paper Table III: X-ray vs translated target"),
+    ("evaluate", "pipeline"): ("xdrr_ros.evaluation.pipeline_cli", "paper Tables IV-V: the full pipeline"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
 }
 

@@ -62,3 +62,23 @@ def plot_convergence(examples, path):
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_pose_errors(variants, levels, path):
+    """PNG of paper Fig. 13: box plots per level of the final translation errors (mm, top row: x, y, z of
+    the true vertebra frame) and rotation errors (deg, bottom row: rx, ry, rz)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(4.0 + 0.45 * len(levels) * 3, 6.0), sharex=True)
+    for row, (key, unit) in enumerate((("final_translation_error_mm", "mm"), ("final_rotation_error_deg", "deg"))):
+        for axis in range(3):
+            data = [[r[key][axis] for v in variants for r in v["rows"] if r["level"] == lv] for lv in levels]
+            ax = axes[row, axis]
+            ax.boxplot(data)
+            ax.set_xticks(range(1, len(levels) + 1), levels)
+            ax.axhline(0.0, color="0.6", lw=0.6)
+            ax.set_title(f"{'t' if row == 0 else 'r'}{'xyz'[axis]} error ({unit})", fontsize=8)
+            ax.tick_params(labelsize=6)
+    fig.suptitle(f"Pose errors per level after the pipeline ({len(variants)} variants)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

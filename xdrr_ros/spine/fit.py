@@ -10,7 +10,10 @@ starting body centre c0: ``T = [Exp(w) R0 s, c0 + t]`` (scale s and shape kept).
   h = the robust weight below;
 * the spine prior per consecutive pair: the relative transform against the template's mean
   (:class:`~xdrr_ros.spine.model.SpineStatistics`): rotation vector of ``M^-1 T_i^-1 T_i+1`` over the
-  rotation SD, relative translation over the translation SD;
+  rotation SD, relative translation over the translation SD (``prior='mean'``); or (``prior='difference'``,
+  used after registration) the change of that deviation from one pair to the next (a deformity that varies
+  smoothly along the spine, e.g. a scoliotic curve, costs little; one vertebra off its neighbours costs
+  twice) plus the mean term at a small weight;
 * weak anchors to the start (``anchor_mm``, ``anchor_deg``) so that a vertebra without data stays defined.
 
 Robustness: iteratively reweighted least squares: after each solve the data weight of a vertebra whose RMS
@@ -55,6 +58,7 @@ class _Problem:
                         if centres and lv in centres}
         self.pairs = [(i, i + 1, stats.pair_index(a, b)) for i, (a, b) in enumerate(zip(self.levels, self.levels[1:]))
                       if stats.pair_index(a, b) is not None]
+        self.adjacent_pairs = [a for a in range(len(self.pairs) - 1) if self.pairs[a][1] == self.pairs[a + 1][0]]
         self.data_weight = np.ones(len(self.levels))
 
     def poses(self, x):
@@ -72,7 +76,8 @@ class _Problem:
             out.append(np.sqrt(self.data_weight[i]) * (c[i] - obs) / self.sigmas["centre"])
         return out
 
-    def _prior(self, rot, c):
+    def _deviations(self, rot, c):
+        """Per pair: the relative transform's deviation from the template's mean, in SD units (6,)."""
         out = []
         for i, j, k in self.pairs:
             ti, tj = np.eye(4), np.eye(4)
@@ -81,21 +86,30 @@ class _Problem:
             rel = relative_transform(ti, tj)
             mean = self.stats.mean_relative[k]
             drot = Rotation.from_matrix(mean[:3, :3].T @ rel[:3, :3]).as_rotvec(degrees=True)
-            out.append(drot / self.stats.rotation_sd_deg[k])
-            out.append((rel[:3, 3] - mean[:3, 3]) / self.stats.translation_sd_mm[k])
+            out.append(np.r_[drot / self.stats.rotation_sd_deg[k], (rel[:3, 3] - mean[:3, 3])
+                             / self.stats.translation_sd_mm[k]])
+        return out
+
+    def _prior(self, rot, c):
+        dev = self._deviations(rot, c)
+        out = [self.sigmas["mean_weight"] * d for d in dev]
+        if self.sigmas["difference"]:
+            out += [(dev[a + 1] - dev[a]) / np.sqrt(2.0) for a in self.adjacent_pairs]
         return out
 
     def residuals(self, x):
         """All residuals (SD units) at x."""
         rot, c = self.poses(x)
         xr = x.reshape(-1, 6)
-        anchors = [xr[:, 3:].ravel() / self.sigmas["anchor_mm"], xr[:, :3].ravel() / self.sigmas["anchor_deg"]]
+        anchors = [xr[:, 3:].ravel() / self.sigmas["anchor_mm"], (xr[:, :3] / self.sigmas["anchor_deg"]).ravel()]
         return np.concatenate(self._data(rot, c, x) + self._prior(rot, c) + anchors)
 
     def sparsity(self):
         """Jacobian sparsity pattern (residual rows x 6n unknowns)."""
         blocks = [(12, [i]) for i in self.landmarks] + [(3, [i]) for i in self.centres]
         blocks += [(6, [i, j]) for i, j, _ in self.pairs]
+        if self.sigmas["difference"]:
+            blocks += [(6, [self.pairs[a][0], self.pairs[a][1], self.pairs[a + 1][1]]) for a in self.adjacent_pairs]
         n = len(self.levels)
         rows = sum(b[0] for b in blocks) + 6 * n
         pattern = lil_matrix((rows, 6 * n), dtype=int)
@@ -122,15 +136,23 @@ class _Problem:
 
 
 def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_landmark_mm=1.0,
-              sigma_centre_mm=1.5, anchor_mm=20.0, anchor_deg=20.0, robust_iterations=3, huber_k=2.5):
+              sigma_centre_mm=1.5, anchor_mm=20.0, anchor_deg=20.0, robust_iterations=3, huber_k=2.5,
+              prior="mean", mean_weight=None):
     """Fit the spine model (see module doc) -> :class:`SpineFit`.
 
     ``poses`` {label: 4x4 start pose} (the labels fitted, a consecutive run of ``stats.levels``);
     ``landmarks`` {label: (P0 (4, 3) the model's landmarks in world at its start pose, P_obs (4, 3))};
-    ``centres`` {label: observed body centre (3,)}; ``weights`` {label: confidence weight >= 0} (default 1)."""
+    ``centres`` {label: observed body centre (3,)}; ``weights`` {label: confidence weight >= 0} (default 1).
+    ``prior``: 'mean' (deviation from the template's mean) or 'difference' (the change of that deviation from
+    one pair to the next, plus the mean term times ``mean_weight``, default 0.2); ``anchor_deg`` may be per
+    world axis (3,)."""
     levels = [lv for lv in stats.levels if lv in poses]
+    if prior not in ("mean", "difference"):
+        raise ValueError(f"prior must be 'mean' or 'difference', got {prior!r}")
+    difference = prior == "difference"
     sigmas = {"landmark": sigma_landmark_mm, "centre": sigma_centre_mm, "anchor_mm": anchor_mm,
-              "anchor_deg": anchor_deg}
+              "anchor_deg": np.asarray(anchor_deg, float), "difference": difference,
+              "mean_weight": (0.2 if difference else 1.0) if mean_weight is None else float(mean_weight)}
     prob = _Problem(stats, levels, poses, landmarks, centres, sigmas)
     q = np.array([max(float((weights or {}).get(lv, 1.0)), 0.0) for lv in levels])
     h = np.ones(len(levels))

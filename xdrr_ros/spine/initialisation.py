@@ -16,8 +16,8 @@ Construction (:func:`initial_poses`) from the centres c_i (cranial -> caudal):
    between the end centres minus the template's own deviation, k = :data:`AXIAL_COUPLING_DEG_PER_MM`
    fitted by least squares on the ground truth of the translator's TRAINING variants only
    (:func:`xdrr_ros.evaluation.spine_calibration.fit_axial_coupling`);
-4. a robust fit of the spine model to the centres (:func:`~xdrr_ros.spine.fit.fit_spine`, orientations
-   anchored to step 2-3 with ``anchor_deg``) smooths the chain;
+4. a robust fit of the spine model to the centres (:func:`~xdrr_ros.spine.fit.fit_spine`, template-mean
+   prior, orientations anchored to steps 2-3 with ``anchor_deg``) smooths the chain;
 5. each model = the level's MEAN shape: the template (undeformed CT) mesh and landmarks of the level, never
    the patient's own mesh (the phantom's shape variation is zero-mean around the template, so it is a fair
    population mean of the level), shape coefficients zero.
@@ -94,9 +94,11 @@ def constructed_poses(centres, stats, coupling=AXIAL_COUPLING_DEG_PER_MM):
 
 
 def initial_poses(centres, stats, weights=None, sigma_mm=DEFAULT_DETECTION_SD_MM,
-                  coupling=AXIAL_COUPLING_DEG_PER_MM, anchor_deg=3.0):
+                  coupling=AXIAL_COUPLING_DEG_PER_MM, anchor_deg=(10.0, 10.0, 3.0)):
     """{label: 4x4 initial pose} from {label: body centre (3,)} (steps 1-4 of the module doc); ``weights``
-    {label: detection confidence} (default 1)."""
+    {label: detection confidence} (default 1); ``anchor_deg`` (world x, y, z): how far the fit may turn
+    the constructed orientations (tight about z: the centres say nothing about axial rotation beyond the
+    coupling; loose tilts, which the centre chain determines)."""
     start = constructed_poses(centres, stats, coupling)
     fit = fit_spine(stats, start, centres={lv: centres[lv] for lv in start}, weights=weights,
                     sigma_centre_mm=sigma_mm, anchor_deg=anchor_deg)

@@ -43,14 +43,16 @@ def confidence_weight(status, confidence):
             RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
 
 
-def regularise(stats, models, weights, sigma_landmark_mm=1.0, corrected_mm=1.0, **fit_kw):
+def regularise(stats, models, weights, sigma_landmark_mm=0.5, corrected_mm=1.0, prior="difference", **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
-    (:func:`confidence_weight`) -> :class:`Regularisation`."""
+    (:func:`confidence_weight`) -> :class:`Regularisation`. ``sigma_landmark_mm``: the landmark SD of a
+    confident registration; ``prior``: see :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth
+    deformity is not pulled towards the template's posture)."""
     poses = {lv: m.pose for lv, m in models.items()}
     observed = {lv: m.landmarks_world() for lv, m in models.items()}
     landmarks = {lv: (observed[lv], observed[lv]) for lv, w in weights.items() if lv in models and w > 0}
     fit = fit_spine(stats, poses, landmarks=landmarks, weights=weights, sigma_landmark_mm=sigma_landmark_mm,
-                    **fit_kw)
+                    prior=prior, **fit_kw)
     out, moved = {}, {}
     for lv, pose in fit.poses.items():
         m = models[lv]

@@ -1,0 +1,256 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Paper Tables IV / V: the full pipeline on phantom variants never used to train the translator.
+
+Per variant (:func:`xdrr_ros.translation.dataset.evaluation_seeds`: seeds disjoint from the training and
+validation seeds; its standard radiographs, :func:`~xdrr_ros.translation.dataset.standard_display`):
+
+1. body centres: the true VBCs + N(0, sigma^2) per axis (:func:`xdrr_ros.spine.simulate_centre_detections`);
+2. initial spine: :func:`xdrr_ros.spine.initial_models` (pose, scale, the level's MEAN shape = the undeformed
+   CT template, not the variant's own varied mesh);
+3. translation of every vertebra's patch in both views (shipped weights), middle channel = target
+   (``targets='oracle'``: the ground-truth DRR of the varied mesh instead, a diagnostic upper bound);
+4. non-rigid registration (t, r, s, shape modes of the level's MLS + PCA model built on the template) of
+   every vertebra, NCC, both views (:class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar`);
+5. regularisation: the spine model fitted to the registered landmarks weighted by confidence.
+
+Errors against the variant's ground truth (its varied landmarks): landmark distances by region (pedicle
+centres LP/RP, endplate centres SEP/IEP) and level group; clinical measures (:mod:`xdrr_ros.spine.clinical`,
+the same definitions on the truth); pose errors per level (frames from the landmarks, paper Fig. 13).
+Wall time per stage (the X-ray display image is the input and is not timed).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.pose import matrix_to_euler
+from ..geometry.projection import VIEW_NAMES
+from ..geometry.vertebra_frame import vertebra_frame
+
+LEVEL_GROUPS = {"T1-T6": [f"T{i}" for i in range(1, 7)], "T7-T12": [f"T{i}" for i in range(7, 13)],
+                "L1-L2": ["L1", "L2"]}
+REGIONS = {"pedicle_centres": (0, 1), "endplate_centres": (2, 3), "global": (0, 1, 2, 3)}
+
+
+@dataclass
+class PipelineSetup:
+    """What is built once: template models, spine statistics, shape models, registrar, translator."""
+
+    templates: dict
+    stats: object
+    shape_models: dict
+    registrar: object
+    translator: object = None
+    options: dict = field(default_factory=dict)
+
+
+def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None):
+    """:class:`PipelineSetup` (templates = the undeformed CT's models; one shape model per level)."""
+    from ..anatomy.shape_model import build_shape_model
+    from ..phantom.models import ct_vertebra_models
+    from ..registration.spine_registrar import SpineRegistrar
+    from ..spine import spine_statistics
+
+    templates = ct_vertebra_models(levels)
+    stats = spine_statistics(templates)
+    shape_models = {lv: build_shape_model(lv, m.mesh, m.landmarks_local, seed=0, max_modes=n_modes)
+                    for lv, m in templates.items()}
+    registrar = SpineRegistrar(registration_config,
+                               {lv: (m.mesh, m.landmarks_local, shape_models[lv]) for lv, m in templates.items()},
+                               workers)
+    translator = None
+    if targets == "translator":
+        from ..translation.translator import Translator
+
+        translator = Translator()
+    return PipelineSetup(templates, stats, shape_models, registrar, translator,
+                         {"n_modes": n_modes, "workers": workers, "targets": targets})
+
+
+def _oracle_targets(truth, views, initial, size):
+    """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in the translator's crops."""
+    from ..drr.renderer import MeshDRRRenderer
+    from ..geometry.patch import vertebra_patch_transform
+
+    r = MeshDRRRenderer()
+    out = {}
+    for lv, m in initial.items():
+        pviews = [views[n].with_patch_transform(vertebra_patch_transform(views[n], m, size)[0], size, size)
+                  for n in VIEW_NAMES]
+        r.add_object(lv, truth[lv].mesh)
+        r.set_views(pviews)
+        out[lv] = (pviews, r.render(lv, truth[lv].pose[None])[0])
+        r.remove_object(lv)
+    return out
+
+
+def _translated_targets(translator, displays, views, initial):
+    """{level: (patch views, middle channels (V, S, S))} from the translator."""
+    size = translator.size
+    tr = {n: translator.translate(displays[n], n, views[n], initial) for n in VIEW_NAMES}
+    return {lv: ([views[n].with_patch_transform(tr[n][lv].a, size, size) for n in VIEW_NAMES],
+                 np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in initial}
+
+
+def _registered_models(setup, initial, results):
+    """{level: VertebraModel} of the registration (shape model landmarks at the fitted u, fitted pose) and
+    the confidence weights."""
+    from ..anatomy.vertebra import VertebraModel
+    from ..spine import confidence_weight
+
+    models, weights = {}, {}
+    for lv, res in results.items():
+        sm = setup.shape_models[lv]
+        lm = sm.landmarks(res.shape_coefficients if len(res.shape_coefficients) else None)
+        models[lv] = VertebraModel(lv, initial[lv].mesh, lm, res.pose, res.shape_coefficients)
+        weights[lv] = confidence_weight(res.status, res.confidence)
+    return models, weights
+
+
+def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
+    """One variant through the pipeline -> (stage outputs {initial, registered, final models}, results,
+    regularisation, seconds per stage)."""
+    from ..spine import initial_models, regularise, simulate_centre_detections
+
+    sec = {}
+    t = time.perf_counter()
+    centres = simulate_centre_detections(truth, detection_sd_mm, seed=seed)
+    initial = initial_models({lv: centres[lv] for lv in setup.templates}, setup.stats, setup.templates,
+                             sigma_mm=detection_sd_mm)
+    sec["initialisation"] = time.perf_counter() - t
+    t = time.perf_counter()
+    if setup.translator is None:
+        targets = _oracle_targets(truth, views, initial, 128)
+    else:
+        targets = _translated_targets(setup.translator, displays, views, initial)
+    sec["translation"] = time.perf_counter() - t
+    t = time.perf_counter()
+    tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]
+    results = setup.registrar.register_all(tasks, seed=seed)
+    sec["registration"] = time.perf_counter() - t
+    t = time.perf_counter()
+    registered, weights = _registered_models(setup, initial, results)
+    reg = regularise(setup.stats, registered, weights)
+    sec["regularisation"] = time.perf_counter() - t
+    sec["total"] = sum(sec.values())
+    return {"initial": initial, "registered": registered, "final": reg.models}, results, reg, sec
+
+
+def pose_errors(model, truth):
+    """(translation error (3,) mm in the true vertebra frame, rotation error (3,) deg Euler of R_true^T R)
+    with both frames derived from the landmarks (Eq. 6-8)."""
+    f, g = vertebra_frame(model.landmarks_world()), vertebra_frame(truth.landmarks_world())
+    return g[:3, :3].T @ (f[:3, 3] - g[:3, 3]), matrix_to_euler(g[:3, :3].T @ f[:3, :3])
+
+
+def landmark_stats(d):
+    """mean, SD, RMS and share below 1.5 mm of distances d (mm)."""
+    d = np.asarray(d, float).ravel()
+    if d.size == 0:
+        return {"landmark_mean_mm": None, "landmark_sd_mm": None, "landmark_rms_mm": None,
+                "share_below_1_5mm": None, "n": 0}
+    return {"landmark_mean_mm": float(d.mean()), "landmark_sd_mm": float(d.std()),
+            "landmark_rms_mm": float(np.sqrt((d ** 2).mean())), "share_below_1_5mm": float((d < 1.5).mean()),
+            "n": int(d.size)}
+
+
+def clinical_errors(models, truth_measures):
+    """Absolute errors (deg) of the clinical measures of ``models`` against the truth's."""
+    from ..spine import clinical_measures
+
+    m = clinical_measures({lv: x.pose for lv, x in models.items()})
+    avr = [abs(m.axial_rotation[lv] - truth_measures.axial_rotation[lv]) for lv in m.axial_rotation]
+    return {"cobb": abs(m.main_cobb_deg - truth_measures.main_cobb_deg), "avr": float(np.mean(avr)),
+            "avr_per_level": dict(zip(m.axial_rotation, avr)),
+            "kyphosis_t1_t12": abs(m.kyphosis_t1_t12 - truth_measures.kyphosis_t1_t12),
+            "kyphosis_t4_t12": abs(m.kyphosis_t4_t12 - truth_measures.kyphosis_t4_t12),
+            "lordosis_l1_l2": abs(m.lordosis - truth_measures.lordosis), "measures": m.to_dict()}
+
+
+def load_case(seed, with_xray=True):
+    """(truth models, views, displays or None) of evaluation variant ``seed`` (cached line integrals and the
+    standard radiographs; ``with_xray=False``: ground truth only, no volume, for oracle targets)."""
+    from ..translation.dataset import DETECTOR_SIZE, standard_display, variant_data, variant_recipe
+
+    if with_xray:
+        data = variant_data(seed)
+        return data.models, data.views, {n: standard_display(data, n) for n in VIEW_NAMES}
+    from ..phantom.geometry import CArmGeometry
+    from ..phantom.variants import make_variant
+
+    v = make_variant(geometry=CArmGeometry().scaled(DETECTOR_SIZE), warp=False, **variant_recipe(seed))
+    return v.models, v.views, None
+
+
+def evaluate_variant(setup, seed, detection_sd_mm):
+    """One variant: pipeline + errors -> dict (per level rows, clinical errors, seconds)."""
+    from ..spine import clinical_measures
+
+    truth, views, displays = load_case(seed, setup.translator is not None)
+    truth = {lv: truth[lv] for lv in setup.templates}
+    stages, results, reg, sec = run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm)
+    truth_measures = clinical_measures({lv: m.pose for lv, m in truth.items()})
+    rows = []
+    for lv in setup.templates:
+        gt = truth[lv].landmarks_world()
+        row = {"level": lv, "status": results[lv].status.name, "confidence": float(results[lv].confidence),
+               "seconds": float(results[lv].wall_time_s), "evaluations": int(results[lv].evaluations),
+               "correction_mm": reg.correction_mm.get(lv, 0.0), "weight": reg.weights.get(lv, 0.0)}
+        for stage, models in stages.items():
+            row[f"{stage}_landmark_mm"] = np.linalg.norm(models[lv].landmarks_world() - gt, axis=1).tolist()
+        dt, dr = pose_errors(stages["final"][lv], truth[lv])
+        row["final_translation_error_mm"], row["final_rotation_error_deg"] = dt.tolist(), dr.tolist()
+        rows.append(row)
+    clinical = {stage: clinical_errors(models, truth_measures) for stage, models in stages.items()}
+    return {"seed": int(seed), "rows": rows, "clinical": clinical, "seconds": sec,
+            "truth_measures": truth_measures.to_dict(), "corrected": reg.corrected}
+
+
+def _table(variants, stage):
+    """Table IV block of one stage: {region: {group or 'all': landmark stats}}."""
+    out = {}
+    for region, idx in REGIONS.items():
+        block = {}
+        for group, levels in list(LEVEL_GROUPS.items()) + [("all", None)]:
+            d = [np.asarray(r[f"{stage}_landmark_mm"])[list(idx)] for v in variants for r in v["rows"]
+                 if levels is None or r["level"] in levels]
+            block[group] = landmark_stats(np.concatenate(d) if d else [])
+        out[region] = block
+    return out
+
+
+def _clinical_summary(variants, stage):
+    keys = ("cobb", "avr", "kyphosis_t1_t12", "kyphosis_t4_t12", "lordosis_l1_l2")
+    out = {}
+    for k in keys:
+        vals = [v["clinical"][stage][k] for v in variants]
+        if k == "avr":  # per vertebra, as the paper's AVR row
+            vals = [e for v in variants for e in v["clinical"][stage]["avr_per_level"].values()]
+        out[k] = {"mean_deg": float(np.mean(vals)), "sd_deg": float(np.std(vals)), "n": len(vals)}
+    return out
+
+
+def summarise(variants, n_levels):
+    """The experiment's JSON summary fields (see :mod:`xdrr_ros.evaluation.pipeline_cli`)."""
+    doc = {}
+    for stage in ("initial", "registered", "final"):
+        d = np.concatenate([r[f"{stage}_landmark_mm"] for v in variants for r in v["rows"]])
+        doc[stage] = landmark_stats(d)
+    doc["table_iv"] = {stage: _table(variants, stage) for stage in ("initial", "registered", "final")}
+    doc["table_v"] = {stage: _clinical_summary(variants, stage) for stage in ("initial", "registered", "final")}
+    final = doc["table_v"]["final"]
+    doc["cobb_error_deg"] = final["cobb"]["mean_deg"]
+    doc["avr_error_deg"] = final["avr"]["mean_deg"]
+    doc["kyphosis_error_deg"] = final["kyphosis_t1_t12"]["mean_deg"]
+    secs = {k: float(np.mean([v["seconds"][k] for v in variants])) for k in variants[0]["seconds"]}
+    doc["seconds_per_stage"] = secs
+    doc["seconds_total"] = secs["total"]
+    doc["seconds_per_vertebra"] = secs["total"] / n_levels
+    doc["status_counts"] = {}
+    for v in variants:
+        for r in v["rows"]:
+            doc["status_counts"][r["status"]] = doc["status_counts"].get(r["status"], 0) + 1
+    doc["corrected_by_regularisation"] = {str(v["seed"]): v["corrected"] for v in variants}
+    return doc

@@ -1,0 +1,84 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``xdrr evaluate pipeline --variants K --seed S --json OUT``: paper Tables IV / V (:mod:`.pipeline`).
+
+JSON: ``initial`` / ``registered`` (before regularisation) / ``final``, each with ``landmark_mean_mm``,
+``landmark_sd_mm``, ``landmark_rms_mm``, ``share_below_1_5mm``; ``cobb_error_deg``, ``avr_error_deg``,
+``kyphosis_error_deg`` (final, T1-T12); ``seconds_total``, ``seconds_per_vertebra`` (one spine: initialise +
+translate + register + regularise, mean over variants); ``table_iv`` (region x level group per stage),
+``table_v`` (clinical errors per stage), ``seconds_per_stage``, ``setup_seconds`` (models, shape models,
+workers and translator loaded once), ``variants`` (per variant and level). The Fig. 13 box plot is written
+next to the JSON (``.fig13.png``).
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+
+from ..registration import RegistrationConfig
+
+
+def add_arguments(parser):
+    """Arguments of ``xdrr evaluate pipeline``."""
+    parser.add_argument("--variants", type=int, default=2, help="number of evaluation variants (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variants 1000 + 100 seed + k)")
+    parser.add_argument("--json", required=True, help="output JSON path (the box plot is written next to it)")
+    parser.add_argument("--workers", type=int, default=2, help="registration worker processes (default 2)")
+    parser.add_argument("--modes", type=int, default=10, help="shape modes per level (default 10)")
+    parser.add_argument("--detection-sd", type=float, default=None,
+                        help="SD (mm per axis) of the simulated body-centre detections (default: the spine "
+                             "module's DEFAULT_DETECTION_SD_MM)")
+    parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
+                        help="registration targets: the translator's middle channel (default) or the ground-"
+                             "truth DRR of the varied mesh (diagnostic)")
+    parser.add_argument("--metric", default="NCC")
+
+
+def _print_summary(doc):
+    for stage in ("initial", "registered", "final"):
+        s = doc[stage]
+        print(f"{stage:>10}: landmarks {s['landmark_mean_mm']:.2f} +- {s['landmark_sd_mm']:.2f} mm, RMS "
+              f"{s['landmark_rms_mm']:.2f}, {100 * s['share_below_1_5mm']:.1f} % < 1.5 mm")
+    for stage in ("initial", "final"):
+        t = doc["table_v"][stage]
+        print(f"{stage:>10}: " + ", ".join(f"{k} {v['mean_deg']:.2f} +- {v['sd_deg']:.2f} deg" for k, v in t.items()))
+    sec = doc["seconds_per_stage"]
+    print("seconds per spine: " + ", ".join(f"{k} {v:.2f}" for k, v in sec.items())
+          + f"; {doc['seconds_per_vertebra']:.2f} s per vertebra; statuses {doc['status_counts']}")
+
+
+def run(args):
+    """Entry point of ``xdrr evaluate pipeline``."""
+    from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
+    from ..translation.dataset import evaluation_seeds
+    from .pipeline import build_setup, evaluate_variant, summarise
+    from .plots import plot_pose_errors
+
+    sd = DEFAULT_DETECTION_SD_MM if args.detection_sd is None else args.detection_sd
+    cfg = RegistrationConfig(mode="nonrigid", metric=args.metric)
+    t0 = time.perf_counter()
+    setup = build_setup(cfg, args.modes, args.workers, args.targets)
+    setup_s = time.perf_counter() - t0
+    print(f"setup {setup_s:.1f} s ({len(setup.templates)} levels, {args.modes} modes, {args.workers} worker(s), "
+          f"targets {args.targets})")
+    variants = []
+    try:
+        for s in evaluation_seeds(args.seed, args.variants):
+            variants.append(evaluate_variant(setup, s, sd))
+            v = variants[-1]
+            print(f"variant {s}: {v['seconds']['total']:.1f} s, corrected {v['corrected']}")
+    finally:
+        setup.registrar.close()
+    doc = {"seed": args.seed, "variant_seeds": list(evaluation_seeds(args.seed, args.variants)),
+           "levels": list(setup.templates), "targets": args.targets, "detection_sd_mm": sd,
+           "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "setup_seconds": setup_s,
+           "initial_shape": "the level's mean shape (undeformed CT template), shape coefficients 0"}
+    doc.update(summarise(variants, len(setup.templates)))
+    doc["variants"] = variants
+    out = pathlib.Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1, default=float))
+    plot_pose_errors(variants, list(setup.templates), out.with_suffix(".fig13.png"))
+    _print_summary(doc)
+    print(f"wrote {out}, {out.with_suffix('.fig13.png')}")
+    return 0

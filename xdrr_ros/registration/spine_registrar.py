@@ -1,0 +1,80 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Registration of every vertebra of a spine, in this process or spread over worker processes.
+
+    reg = SpineRegistrar(RegistrationConfig(mode="nonrigid"), models, workers=2)   # models added once
+    results = reg.register_all([(label, patch_views, targets, initial_pose), ...])   # {label: result}
+    reg.close()
+
+``models`` = {label: (TwoLayerMesh, landmarks_local (4, 3), ShapeModel or None)}. With ``workers`` = 1 one
+:class:`~xdrr_ros.registration.registrar.VertebraRegistrar` runs here (its renderer shares each batch over
+the CPUs with threads). With ``workers`` > 1 each worker process (spawned, so no GL context or torch thread
+pool is inherited) holds its own registrar with a one-thread renderer and takes whole vertebrae: the CMA-ES
+loop and the metric, serial Python in one process, then run side by side too. The models are sent to each
+worker once, at start.
+"""
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
+from .registrar import VertebraRegistrar
+
+_WORKER = {}
+
+
+def _make_registrar(config, models, threads=None):
+    from ..drr.renderer import MeshDRRRenderer
+
+    reg = VertebraRegistrar(config, renderer=MeshDRRRenderer(threads=threads))
+    for label, (mesh, landmarks, shape_model) in models.items():
+        reg.add_model(label, mesh, landmarks, shape_model)
+    return reg
+
+
+def _init_worker(config, models):
+    _WORKER["registrar"] = _make_registrar(config, models, threads=1)
+
+
+def _register_task(task):
+    label, views, targets, initial_pose, overrides = task
+    return label, _WORKER["registrar"].register(label, views, targets, initial_pose, **overrides)
+
+
+class SpineRegistrar:
+    """Registers many vertebrae per call (see module doc)."""
+
+    def __init__(self, config, models, workers=1):
+        self.config, self.workers = config, max(1, int(workers))
+        self.levels = tuple(models)
+        if self.workers == 1:
+            self._local, self._pool = _make_registrar(config, models), None
+        else:
+            self._local = None
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_init_worker, initargs=(config, models))
+            list(self._pool.map(_noop, range(self.workers)))  # start the workers now, not in the first call
+
+    def register_all(self, tasks, **overrides):
+        """{label: RegistrationResult} for tasks ``(label, patch views, targets (V, H, W), initial pose)``;
+        ``overrides`` replace RegistrationConfig fields for every task."""
+        if self._pool is None:
+            return {lv: self._local.register(lv, views, targets, pose, **overrides)
+                    for lv, views, targets, pose in tasks}
+        jobs = [(lv, views, targets, pose, overrides) for lv, views, targets, pose in tasks]
+        return dict(self._pool.map(_register_task, jobs))
+
+    def close(self):
+        """Stop the workers (if any)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _noop(_):
+    return None
