@@ -1,0 +1,80 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Pipeline experiment parts: the spine registrar across worker processes, the summary's JSON fields and the
+report command (stub runner); known answers."""
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from xdrr_ros.drr.renderer import MeshDRRRenderer
+from xdrr_ros.drr.synthetic import ap_lat_views
+from xdrr_ros.evaluation.pipeline import landmark_stats, summarise
+from xdrr_ros.evaluation.synthetic import synthetic_vertebra, world_pose
+from xdrr_ros.geometry.pose import pose_vector_to_matrix
+from xdrr_ros.registration import RegistrationConfig
+from xdrr_ros.registration.spine_registrar import SpineRegistrar
+
+
+def test_spine_registrar_gives_the_same_results_in_workers():
+    m = synthetic_vertebra()
+    views = ap_lat_views(40, 110.0)
+    gt = {"T1": world_pose((0.0, 0.0, 0.0), (0, 0, 0)), "T2": world_pose((1.0, -1.0, 0.5), (2.0, 0, -1.0))}
+    r = MeshDRRRenderer(views)
+    r.add_object("v", m.mesh)
+    tasks = [(lv, views, r.render("v", p[None])[0], p @ pose_vector_to_matrix([1.5, -1.0, 1.0, 3.0, -2.0, 2.0]))
+             for lv, p in gt.items()]
+    models = {lv: (m.mesh, m.landmarks_local, None) for lv in gt}
+    cfg = RegistrationConfig(max_evaluations=300, restarts=0)
+    with SpineRegistrar(cfg, models, workers=1) as serial:
+        a = serial.register_all(tasks)
+    with SpineRegistrar(cfg, models, workers=2) as pool:
+        b = pool.register_all(tasks)
+    assert list(a) == list(b) == ["T1", "T2"]
+    for lv in gt:
+        np.testing.assert_allclose(a[lv].pose, b[lv].pose, atol=1e-5)
+        assert a[lv].evaluations == b[lv].evaluations
+
+
+def test_landmark_stats_known_answer():
+    s = landmark_stats([1.0, 2.0, 3.0, 0.0])
+    assert s["landmark_mean_mm"] == pytest.approx(1.5) and s["share_below_1_5mm"] == pytest.approx(0.5)
+    assert s["landmark_rms_mm"] == pytest.approx(np.sqrt(14 / 4))
+    assert s["landmark_sd_mm"] == pytest.approx(np.std([1, 2, 3, 0]))
+
+
+def _fake_variant(seed, err):
+    rows = [{"level": lv, "status": "OK", "initial_landmark_mm": [2 * err] * 4, "registered_landmark_mm": [err] * 4,
+             "final_landmark_mm": [err] * 4} for lv in ("T1", "T7", "L1")]
+    clin = {"cobb": 1.0, "avr": 2.0, "avr_per_level": {"T1": 2.0}, "kyphosis_t1_t12": 3.0, "kyphosis_t4_t12": 4.0,
+            "lordosis_l1_l2": 5.0}
+    return {"seed": seed, "rows": rows, "clinical": {s: clin for s in ("initial", "registered", "final")},
+            "seconds": {"translation": 1.0, "total": 3.0}, "corrected": []}
+
+
+def test_summary_has_the_issue_fields():
+    doc = summarise([_fake_variant(1, 1.0), _fake_variant(2, 2.0)], n_levels=3)
+    for stage in ("initial", "final"):
+        assert set(doc[stage]) >= {"landmark_mean_mm", "landmark_sd_mm", "landmark_rms_mm", "share_below_1_5mm"}
+    assert doc["final"]["landmark_mean_mm"] == pytest.approx(1.5) and doc["initial"]["landmark_mean_mm"] == 3.0
+    assert doc["cobb_error_deg"] == 1.0 and doc["avr_error_deg"] == 2.0 and doc["kyphosis_error_deg"] == 3.0
+    assert doc["seconds_total"] == 3.0 and doc["seconds_per_vertebra"] == pytest.approx(1.0)
+    assert doc["table_iv"]["final"]["pedicle_centres"]["T7-T12"]["n"] == 4
+
+
+def test_report_runs_each_command_and_writes_markdown(tmp_path):
+    calls = []
+
+    def runner(argv):
+        calls.append(argv)
+        path = argv[argv.index("--json") + 1]
+        with open(path, "w") as f:
+            json.dump({"landmark_mean_mm": 0.5, "seconds_per_update": 1.25}, f)
+        return 0
+
+    from xdrr_ros.evaluation.report import run
+
+    run(argparse.Namespace(seed=3, out=str(tmp_path), full=False, only="update"), runner=runner)
+    assert calls == [["evaluate", "update", "--updates", "1", "--seed", "3", "--json", str(tmp_path / "update.json")]]
+    text = (tmp_path / "report.md").read_text()
+    assert "| landmark_mean_mm | 0.5 |" in text and "| seconds_per_update | 1.25 |" in text

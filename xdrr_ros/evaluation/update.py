@@ -1,0 +1,159 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``xdrr evaluate update --seed S --json OUT``: a fast intraoperative update.
+
+A first biplanar pair of an evaluation variant goes through the whole pipeline (:mod:`.pipeline`). Then the
+patient moves a little (:func:`moved_variant_data`): a global rigid motion about the spine's centre (U(+-
+``global_mm``) per axis, U(+-``global_deg``) per axis) and each vertebra relative to the others (U(+-
+``relative_mm``), U(+-``relative_deg``) about its body centre), seeded; the volume is re-warped and a new
+pair simulated with the same C-arm. Every vertebra is re-registered warm-started from the last result: its
+fitted shape (the shape model at the last coefficients, as a fixed mesh) at its last pose, rigid, with a
+smaller search (:data:`UPDATE_SEARCH`), on the translator's middle channel of patches cropped about the last
+result; then regularised. Timed: translation + registration + regularisation of the update (the models of
+the last result are added to the registrar when it arrives, before the next pair: reported separately).
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from ..geometry.projection import VIEW_NAMES
+
+UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
+                     sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=1)
+
+
+def _motion(rng, mm, deg, centre):
+    from ..geometry.pose import euler_to_matrix
+
+    t = np.eye(4)
+    t[:3, :3] = euler_to_matrix(rng.uniform(-deg, deg, 3))
+    t[:3, 3] = centre + rng.uniform(-mm, mm, 3) - t[:3, :3] @ centre
+    return t
+
+
+def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relative_mm=1.0, relative_deg=1.0):
+    """:class:`~xdrr_ros.translation.dataset.VariantData` of variant ``seed`` after the motion (module doc)."""
+    from ..phantom.ct import load_ct
+    from ..phantom.geometry import CArmGeometry, biplanar_views, default_isocentre
+    from ..phantom.models import ct_vertebra_models
+    from ..phantom.variants import deformity_transforms, vertebra_motions, warp_volume
+    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
+    from ..translation.dataset import DETECTOR_SIZE, VariantData, variant_recipe
+
+    kw = variant_recipe(seed)
+    ct, base = load_ct(), ct_vertebra_models()
+    transforms = deformity_transforms(base, kw["cobb_deg"], kw["apex"], kw["half_span"], kw["apex_rotation_deg"],
+                                      kw["jitter_deg"], kw["jitter_mm"], np.random.default_rng(seed))
+    rng = np.random.default_rng([seed, int(motion_seed), 5])
+    centre = np.mean([(transforms[lv] @ base[lv].pose)[:3, 3] for lv in base], axis=0)
+    glob = _motion(rng, global_mm, global_deg, centre)
+    moved_t = {}
+    for lv in sorted(base):
+        c = (transforms[lv] @ base[lv].pose)[:3, 3]
+        moved_t[lv] = glob @ _motion(rng, relative_mm, relative_deg, c) @ transforms[lv]
+    motions, models = vertebra_motions(base, moved_t, kw["shape_variation"], seed)
+    hu, _ = warp_volume(ct, base, motions)
+    views = biplanar_views(default_isocentre(base), CArmGeometry().scaled(DETECTOR_SIZE),
+                           rng=np.random.default_rng([seed, 1]))
+    soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
+    bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
+    soft = {n: line_integrals(soft_mu, ct.affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
+    bone = {n: line_integrals(bone_mu, ct.affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
+    return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
+
+
+def warm_registrar(setup, last, workers):
+    """A rigid :class:`SpineRegistrar` holding each level's last fitted shape (fixed mesh, landmarks)."""
+    from dataclasses import replace
+
+    from ..registration.spine_registrar import SpineRegistrar
+
+    models = {}
+    for lv, m in last.items():
+        sm = setup.shape_models[lv]
+        u = m.shape_coefficients if len(m.shape_coefficients) else None
+        models[lv] = (sm.mesh(u), sm.landmarks(u), None)
+    return SpineRegistrar(replace(setup.registrar.config, **UPDATE_SEARCH), models, workers)
+
+
+def update_once(setup, registrar, last, data, seed):
+    """Warm-started update on a new pair -> (final models, results, regularisation, seconds per stage)."""
+    from ..anatomy.vertebra import VertebraModel
+    from ..spine import confidence_weight, regularise
+    from ..translation.dataset import standard_display
+    from .pipeline import _translated_targets
+
+    displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES}
+    sec, t = {}, time.perf_counter()
+    targets = _translated_targets(setup.translator, displays, data.views, last)
+    sec["translation"] = time.perf_counter() - t
+    t = time.perf_counter()
+    results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in last], seed=seed)
+    sec["registration"] = time.perf_counter() - t
+    t = time.perf_counter()
+    models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
+                                last[lv].shape_coefficients) for lv in last}
+    weights = {lv: confidence_weight(r.status, r.confidence) for lv, r in results.items()}
+    reg = regularise(setup.stats, models, weights)
+    sec["regularisation"] = time.perf_counter() - t
+    sec["total"] = sum(sec.values())
+    return reg.models, results, reg, sec
+
+
+def add_arguments(parser):
+    """Arguments of ``xdrr evaluate update``."""
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variant 1000 + 100 seed)")
+    parser.add_argument("--json", required=True)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--modes", type=int, default=10)
+    parser.add_argument("--updates", type=int, default=1, help="number of successive moved pairs (default 1)")
+
+
+def _errors(models, truth):
+    return np.concatenate([np.linalg.norm(models[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1)
+                           for lv in models])
+
+
+def run(args):
+    """Entry point of ``xdrr evaluate update``."""
+    from ..registration import RegistrationConfig
+    from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
+    from ..translation.dataset import evaluation_seeds
+    from .pipeline import build_setup, landmark_stats, load_case, run_pipeline_once
+
+    seed = evaluation_seeds(args.seed, 1)[0]
+    setup = build_setup(RegistrationConfig(mode="nonrigid"), args.modes, args.workers, "translator")
+    truth, views, displays = load_case(seed)
+    truth = {lv: truth[lv] for lv in setup.templates}
+    stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
+    setup.registrar.close()
+    last, rows = stages["final"], []
+    first = landmark_stats(_errors(last, truth))
+    for k in range(args.updates):
+        data = moved_variant_data(seed, k + 1)
+        t = time.perf_counter()
+        registrar = warm_registrar(setup, last, args.workers)
+        prepare_s = time.perf_counter() - t
+        try:
+            new, results, reg, sec = update_once(setup, registrar, last, data, seed + k + 1)
+        finally:
+            registrar.close()
+        new_truth = {lv: data.models[lv] for lv in last}
+        rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
+                     "after": landmark_stats(_errors(new, new_truth)), "seconds": sec, "prepare_seconds": prepare_s,
+                     "statuses": {lv: r.status.name for lv, r in results.items()}, "corrected": reg.corrected})
+        last = new
+        print(f"update {k + 1}: landmarks {rows[-1]['before']['landmark_mean_mm']:.2f} (last result on the new pair)"
+              f" -> {rows[-1]['after']['landmark_mean_mm']:.2f} mm in {sec['total']:.2f} s")
+    doc = {"seed": args.seed, "variant_seed": seed, "first_pipeline": {"landmarks": first, "seconds": sec0},
+           "landmark_mean_mm": float(np.mean([r["after"]["landmark_mean_mm"] for r in rows])),
+           "seconds_per_update": float(np.mean([r["seconds"]["total"] for r in rows])), "updates": rows,
+           "search": UPDATE_SEARCH, "workers": args.workers}
+    out = pathlib.Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1, default=float))
+    print(f"landmark mean {doc['landmark_mean_mm']:.2f} mm, {doc['seconds_per_update']:.2f} s per update; wrote {out}")
+    return 0
