@@ -78,3 +78,34 @@ def test_report_runs_each_command_and_writes_markdown(tmp_path):
     assert calls == [["evaluate", "update", "--updates", "1", "--seed", "3", "--json", str(tmp_path / "update.json")]]
     text = (tmp_path / "report.md").read_text()
     assert "| landmark_mean_mm | 0.5 |" in text and "| seconds_per_update | 1.25 |" in text
+
+
+def test_update_spine_follows_a_small_motion():
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.geometry.patch import patch_views
+    from xdrr_ros.spine import spine_statistics
+    from xdrr_ros.spine.synthetic import synthetic_spine
+    from xdrr_ros.spine.update import update_config, update_spine
+
+    m = synthetic_vertebra()
+    levels = ["T1", "T2", "T3"]
+    poses = synthetic_spine(levels, [0, 3, 6], [5, 0, -5], [0, 2, 4], spacing_mm=40.0)
+    last = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, poses[lv]) for lv in levels}
+    stats = spine_statistics(last)
+    motion = pose_vector_to_matrix([1.5, -1.0, 2.0, 1.0, -1.5, 1.0])
+    full = ap_lat_views(256, 300.0)
+    r = MeshDRRRenderer()
+    r.add_object("v", m.mesh)
+    targets = {}
+    for lv in levels:
+        moved = motion @ poses[lv]
+        pv = patch_views(full, poses[lv][:3, 3], 48, 110.0)
+        r.set_views(pv)
+        targets[lv] = (pv, r.render("v", moved[None])[0])
+    models = {lv: (m.mesh, m.landmarks_local, None) for lv in levels}
+    with SpineRegistrar(update_config(RegistrationConfig()), models) as reg:
+        new, results, _, sec = update_spine(stats, reg, last, targets)
+    for lv in levels:
+        truth = VertebraModel(lv, m.mesh, m.landmarks_local, motion @ poses[lv]).landmarks_world()
+        assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5
+    assert set(sec) == {"registration", "regularisation"}

@@ -7,8 +7,9 @@ patient moves a little (:func:`moved_variant_data`): a global rigid motion about
 ``relative_mm``), U(+-``relative_deg``) about its body centre), seeded; the volume is re-warped and a new
 pair simulated with the same C-arm. Every vertebra is re-registered warm-started from the last result: its
 fitted shape (the shape model at the last coefficients, as a fixed mesh) at its last pose, rigid, with a
-smaller search (:data:`UPDATE_SEARCH`), on the translator's middle channel of patches cropped about the last
-result; then regularised. Timed: translation + registration + regularisation of the update (the models of
+smaller search (:data:`xdrr_ros.spine.update.UPDATE_SEARCH`; the core call
+:func:`xdrr_ros.spine.update.update_spine`), on the translator's middle channel of patches cropped about the
+last result; then regularised. Timed: translation + registration + regularisation of the update (the models of
 the last result are added to the registrar when it arrives, before the next pair: reported separately).
 """
 from __future__ import annotations
@@ -20,9 +21,6 @@ import time
 import numpy as np
 
 from ..geometry.projection import VIEW_NAMES
-
-UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
-                     sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=1)
 
 
 def _motion(rng, mm, deg, centre):
@@ -65,42 +63,28 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
 
 
-def warm_registrar(setup, last, workers):
-    """A rigid :class:`SpineRegistrar` holding each level's last fitted shape (fixed mesh, landmarks)."""
-    from dataclasses import replace
-
+def update_once(setup, last, data, seed, workers):
+    """Warm-started update on a new pair -> (final models, results, regularisation, seconds per stage,
+    seconds to prepare the warm registrar)."""
     from ..registration.spine_registrar import SpineRegistrar
-
-    models = {}
-    for lv, m in last.items():
-        sm = setup.shape_models[lv]
-        u = m.shape_coefficients if len(m.shape_coefficients) else None
-        models[lv] = (sm.mesh(u), sm.landmarks(u), None)
-    return SpineRegistrar(replace(setup.registrar.config, **UPDATE_SEARCH), models, workers)
-
-
-def update_once(setup, registrar, last, data, seed):
-    """Warm-started update on a new pair -> (final models, results, regularisation, seconds per stage)."""
-    from ..anatomy.vertebra import VertebraModel
-    from ..spine import confidence_weight, regularise
+    from ..spine.update import update_config, update_spine, warm_models
     from ..translation.dataset import standard_display
     from .pipeline import _translated_targets
 
+    t = time.perf_counter()
+    registrar = SpineRegistrar(update_config(setup.registrar.config), warm_models(last, setup.shape_models), workers)
+    prepare_s = time.perf_counter() - t
     displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES}
-    sec, t = {}, time.perf_counter()
-    targets = _translated_targets(setup.translator, displays, data.views, last)
-    sec["translation"] = time.perf_counter() - t
-    t = time.perf_counter()
-    results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in last], seed=seed)
-    sec["registration"] = time.perf_counter() - t
-    t = time.perf_counter()
-    models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
-                                last[lv].shape_coefficients) for lv in last}
-    weights = {lv: confidence_weight(r.status, r.confidence) for lv, r in results.items()}
-    reg = regularise(setup.stats, models, weights)
-    sec["regularisation"] = time.perf_counter() - t
+    try:
+        t = time.perf_counter()
+        targets = _translated_targets(setup.translator, displays, data.views, last)
+        translation_s = time.perf_counter() - t
+        models, results, reg, sec = update_spine(setup.stats, registrar, last, targets, seed)
+    finally:
+        registrar.close()
+    sec = {"translation": translation_s, **sec}
     sec["total"] = sum(sec.values())
-    return reg.models, results, reg, sec
+    return models, results, reg, sec, prepare_s
 
 
 def add_arguments(parser):
@@ -121,6 +105,7 @@ def run(args):
     """Entry point of ``xdrr evaluate update``."""
     from ..registration import RegistrationConfig
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
+    from ..spine.update import UPDATE_SEARCH
     from ..translation.dataset import evaluation_seeds
     from .pipeline import build_setup, landmark_stats, load_case, run_pipeline_once
 
@@ -134,13 +119,7 @@ def run(args):
     first = landmark_stats(_errors(last, truth))
     for k in range(args.updates):
         data = moved_variant_data(seed, k + 1)
-        t = time.perf_counter()
-        registrar = warm_registrar(setup, last, args.workers)
-        prepare_s = time.perf_counter() - t
-        try:
-            new, results, reg, sec = update_once(setup, registrar, last, data, seed + k + 1)
-        finally:
-            registrar.close()
+        new, results, reg, sec, prepare_s = update_once(setup, last, data, seed + k + 1, args.workers)
         new_truth = {lv: data.models[lv] for lv in last}
         rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
                      "after": landmark_stats(_errors(new, new_truth)), "seconds": sec, "prepare_seconds": prepare_s,
