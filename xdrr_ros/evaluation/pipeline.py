@@ -46,8 +46,9 @@ class PipelineSetup:
     options: dict = field(default_factory=dict)
 
 
-def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None):
-    """:class:`PipelineSetup` (templates = the undeformed CT's models; one shape model per level)."""
+def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None, weights_dir=None):
+    """:class:`PipelineSetup` (templates = the undeformed CT's models; one shape model per level;
+    ``weights_dir``: translator weights other than the shipped ones)."""
     from ..anatomy.shape_model import build_shape_model
     from ..phantom.models import ct_vertebra_models
     from ..registration.spine_registrar import SpineRegistrar
@@ -64,7 +65,7 @@ def build_setup(registration_config, n_modes=10, workers=1, targets="translator"
     if targets == "translator":
         from ..translation.translator import Translator
 
-        translator = Translator()
+        translator = Translator(weights_dir=weights_dir)
     return PipelineSetup(templates, stats, shape_models, registrar, translator,
                          {"n_modes": n_modes, "workers": workers, "targets": targets})
 

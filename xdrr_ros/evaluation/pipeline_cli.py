@@ -32,6 +32,7 @@ def add_arguments(parser):
                         help="registration targets: the translator's middle channel (default) or the ground-"
                              "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--metric", default="NCC")
+    parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")
 
 
 def _print_summary(doc):
@@ -57,7 +58,7 @@ def run(args):
     sd = DEFAULT_DETECTION_SD_MM if args.detection_sd is None else args.detection_sd
     cfg = RegistrationConfig(mode="nonrigid", metric=args.metric)
     t0 = time.perf_counter()
-    setup = build_setup(cfg, args.modes, args.workers, args.targets)
+    setup = build_setup(cfg, args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     setup_s = time.perf_counter() - t0
     print(f"setup {setup_s:.1f} s ({len(setup.templates)} levels, {args.modes} modes, {args.workers} worker(s), "
           f"targets {args.targets})")
@@ -72,6 +73,7 @@ def run(args):
     doc = {"seed": args.seed, "variant_seeds": list(evaluation_seeds(args.seed, args.variants)),
            "levels": list(setup.templates), "targets": args.targets, "detection_sd_mm": sd,
            "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "setup_seconds": setup_s,
+           "translator": None if setup.translator is None else setup.translator.metadata["pa"],
            "initial_shape": "the level's mean shape (undeformed CT template), shape coefficients 0"}
     doc.update(summarise(variants, len(setup.templates)))
     doc["variants"] = variants
