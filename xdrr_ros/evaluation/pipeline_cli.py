@@ -32,6 +32,9 @@ def add_arguments(parser):
                         help="registration targets: the translator's middle channel (default) or the ground-"
                              "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--metric", default="NCC")
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="CMA-ES restarts while confidence < 0.9 (default 0, one run per vertebra as the paper: "
+                             "translated targets rarely reach 0.9 NCC, so restarts would triple the time)")
     parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")
 
 
@@ -56,7 +59,7 @@ def run(args):
     from .plots import plot_pose_errors
 
     sd = DEFAULT_DETECTION_SD_MM if args.detection_sd is None else args.detection_sd
-    cfg = RegistrationConfig(mode="nonrigid", metric=args.metric)
+    cfg = RegistrationConfig(mode="nonrigid", metric=args.metric, restarts=args.restarts)
     t0 = time.perf_counter()
     setup = build_setup(cfg, args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     setup_s = time.perf_counter() - t0
@@ -72,7 +75,8 @@ def run(args):
         setup.registrar.close()
     doc = {"seed": args.seed, "variant_seeds": list(evaluation_seeds(args.seed, args.variants)),
            "levels": list(setup.templates), "targets": args.targets, "detection_sd_mm": sd,
-           "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "setup_seconds": setup_s,
+           "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "restarts": args.restarts,
+           "setup_seconds": setup_s,
            "translator": None if setup.translator is None else setup.translator.metadata["pa"],
            "initial_shape": "the level's mean shape (undeformed CT template), shape coefficients 0"}
     doc.update(summarise(variants, len(setup.templates)))

@@ -32,8 +32,10 @@ def _motion(rng, mm, deg, centre):
     return t
 
 
-def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relative_mm=1.0, relative_deg=1.0):
-    """:class:`~xdrr_ros.translation.dataset.VariantData` of variant ``seed`` after the motion (module doc)."""
+def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relative_mm=1.0, relative_deg=1.0,
+                       with_xray=True):
+    """:class:`~xdrr_ros.translation.dataset.VariantData` of variant ``seed`` after the motion (module doc);
+    ``with_xray=False``: ground truth and views only (no volume, empty images)."""
     from ..phantom.ct import load_ct
     from ..phantom.geometry import CArmGeometry, biplanar_views, default_isocentre
     from ..phantom.models import ct_vertebra_models
@@ -53,9 +55,11 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
         c = (transforms[lv] @ base[lv].pose)[:3, 3]
         moved_t[lv] = glob @ _motion(rng, relative_mm, relative_deg, c) @ transforms[lv]
     motions, models = vertebra_motions(base, moved_t, kw["shape_variation"], seed)
-    hu, _ = warp_volume(ct, base, motions)
     views = biplanar_views(default_isocentre(base), CArmGeometry().scaled(DETECTOR_SIZE),
                            rng=np.random.default_rng([seed, 1]))
+    if not with_xray:
+        return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, {}, {}, models)
+    hu, _ = warp_volume(ct, base, motions)
     soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
     bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
     soft = {n: line_integrals(soft_mu, ct.affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
@@ -69,15 +73,18 @@ def update_once(setup, last, data, seed, workers):
     from ..registration.spine_registrar import SpineRegistrar
     from ..spine.update import update_config, update_spine, warm_models
     from ..translation.dataset import standard_display
-    from .pipeline import _translated_targets
+    from .pipeline import _oracle_targets, _translated_targets
 
     t = time.perf_counter()
     registrar = SpineRegistrar(update_config(setup.registrar.config), warm_models(last, setup.shape_models), workers)
     prepare_s = time.perf_counter() - t
-    displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES}
     try:
         t = time.perf_counter()
-        targets = _translated_targets(setup.translator, displays, data.views, last)
+        if setup.translator is None:
+            targets = _oracle_targets(data.models, data.views, last, 128)
+        else:
+            displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES}
+            targets = _translated_targets(setup.translator, displays, data.views, last)
         translation_s = time.perf_counter() - t
         models, results, reg, sec = update_spine(setup.stats, registrar, last, targets, seed)
     finally:
@@ -94,6 +101,9 @@ def add_arguments(parser):
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--modes", type=int, default=10)
     parser.add_argument("--updates", type=int, default=1, help="number of successive moved pairs (default 1)")
+    parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")
+    parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
+                        help="the translator's middle channel (default) or the ground-truth DRR (diagnostic)")
 
 
 def _errors(models, truth):
@@ -110,15 +120,16 @@ def run(args):
     from .pipeline import build_setup, landmark_stats, load_case, run_pipeline_once
 
     seed = evaluation_seeds(args.seed, 1)[0]
-    setup = build_setup(RegistrationConfig(mode="nonrigid"), args.modes, args.workers, "translator")
-    truth, views, displays = load_case(seed)
+    setup = build_setup(RegistrationConfig(mode="nonrigid", restarts=0), args.modes, args.workers, args.targets,
+                        weights_dir=args.weights_dir)
+    truth, views, displays = load_case(seed, args.targets == "translator")
     truth = {lv: truth[lv] for lv in setup.templates}
     stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
     setup.registrar.close()
     last, rows = stages["final"], []
     first = landmark_stats(_errors(last, truth))
     for k in range(args.updates):
-        data = moved_variant_data(seed, k + 1)
+        data = moved_variant_data(seed, k + 1, with_xray=args.targets == "translator")
         new, results, reg, sec, prepare_s = update_once(setup, last, data, seed + k + 1, args.workers)
         new_truth = {lv: data.models[lv] for lv in last}
         rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
@@ -130,7 +141,7 @@ def run(args):
     doc = {"seed": args.seed, "variant_seed": seed, "first_pipeline": {"landmarks": first, "seconds": sec0},
            "landmark_mean_mm": float(np.mean([r["after"]["landmark_mean_mm"] for r in rows])),
            "seconds_per_update": float(np.mean([r["seconds"]["total"] for r in rows])), "updates": rows,
-           "search": UPDATE_SEARCH, "workers": args.workers}
+           "search": UPDATE_SEARCH, "workers": args.workers, "targets": args.targets}
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=1, default=float))

@@ -14,9 +14,9 @@ from dataclasses import replace
 from ..anatomy.vertebra import VertebraModel
 from .regularisation import confidence_weight, regularise
 
-# rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, one restart at most
+# rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart
 UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
-                     sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=1)
+                     sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=0)
 
 
 def update_config(config):
