@@ -7,8 +7,8 @@ import pytest
 from xdrr_ros.anatomy.vertebra import VertebraModel
 from xdrr_ros.drr.synthetic import ap_lat_views
 from xdrr_ros.evaluation.synthetic import synthetic_vertebra
-from xdrr_ros.spine import (clinical_measures, cobb_angles, confidence_weight, regularise, spine_statistics,
-                            triangulate)
+from xdrr_ros.spine import (centres_from_picks, clinical_measures, cobb_angles, confidence_weight, regularise,
+                            spine_statistics, triangulate)
 from xdrr_ros.spine.synthetic import synthetic_spine
 
 LEVELS = [f"T{i}" for i in range(1, 13)] + ["L1", "L2"]
@@ -38,6 +38,9 @@ def test_synthetic_spine_gives_back_cobb_kyphosis_lordosis_and_avr():
     assert m.kyphosis_t4_t12 == pytest.approx(sagittal[3] - sagittal[11], abs=0.5)
     assert m.lordosis == pytest.approx(12.0, abs=0.5) and m.lordosis_levels == ("L1", "L2")
     np.testing.assert_allclose([m.axial_rotation[lv] for lv in LEVELS], axial, atol=0.5)
+    fields = m.message_fields()                                  # the message's radians
+    assert fields["kyphosis_t1_t12"] == pytest.approx(np.deg2rad(m.kyphosis_t1_t12))
+    assert fields["axial_rotation_labels"] == LEVELS and fields["cobb_angles"][0][1:] == ("T6", "T10", "coronal")
 
 
 def test_cobb_end_vertebrae_ignore_small_wiggles_and_find_two_curves():
@@ -105,3 +108,13 @@ def test_triangulation_recovers_points_and_reports_residuals():
     off = [picks[0], picks[1] + [0.0, 3.0]]                       # v disagrees by 3 px in the lateral view
     tri = triangulate(views, off)
     assert np.all(tri.residual_px > 0.5) and np.all(tri.ray_gap_mm > 0.5)
+
+
+def test_centres_from_picks_by_label():
+    views = ap_lat_views(512, 200.0)
+    pts = {"T1": np.array([1.0, 2.0, 30.0]), "T2": np.array([-3.0, 1.0, 5.0])}
+    centres, quality = centres_from_picks(views, {lv: (views[0].project(p), views[1].project(p))
+                                                  for lv, p in pts.items()})
+    for lv, p in pts.items():
+        np.testing.assert_allclose(centres[lv], p, atol=1e-6)
+        assert quality[lv][0] < 1e-6 and quality[lv][1] < 1e-6

@@ -13,8 +13,9 @@ from .fit import SpineFit, fit_spine
 from .initialisation import initial_models, initial_poses, simulate_centre_detections
 from .model import SpineStatistics, spine_statistics
 from .regularisation import Regularisation, confidence_weight, regularise
-from .triangulation import Triangulation, triangulate
+from .triangulation import Triangulation, centres_from_picks, triangulate
 
 __all__ = ["ClinicalMeasures", "CobbAngle", "Regularisation", "SpineFit", "SpineStatistics", "Triangulation",
-           "clinical_measures", "cobb_angles", "confidence_weight", "fit_spine", "initial_models", "initial_poses",
-           "regularise", "simulate_centre_detections", "spine_statistics", "tilts_and_rotation", "triangulate"]
+           "centres_from_picks", "clinical_measures", "cobb_angles", "confidence_weight", "fit_spine",
+           "initial_models", "initial_poses", "regularise", "simulate_centre_detections", "spine_statistics",
+           "tilts_and_rotation", "triangulate"]

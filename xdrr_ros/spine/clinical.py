@@ -64,6 +64,18 @@ class ClinicalMeasures:
         """The largest coronal Cobb angle (0 when no curve reaches the threshold)."""
         return max([c.angle_deg for c in self.cobb_angles] or [0.0])
 
+    def message_fields(self):
+        """The ``SpineReconstruction`` message's measure fields, radians (cobb_angles as (angle, superior end,
+        inferior end, plane) tuples); the node builds the messages from them."""
+        rad = np.deg2rad
+        labels = sort_cranial_to_caudal(self.axial_rotation)
+        return {"cobb_angles": [(float(rad(c.angle_deg)), c.superior_end_vertebra, c.inferior_end_vertebra, c.plane)
+                                for c in self.cobb_angles],
+                "kyphosis_t1_t12": float(rad(self.kyphosis_t1_t12)),
+                "kyphosis_t4_t12": float(rad(self.kyphosis_t4_t12)),
+                "lordosis": float(rad(self.lordosis)), "axial_rotation_labels": labels,
+                "axial_rotation": [float(rad(self.axial_rotation[lv])) for lv in labels]}
+
     def to_dict(self):
         """JSON-ready (deg)."""
         return {"cobb_angles": [c.__dict__ for c in self.cobb_angles], "main_cobb_deg": self.main_cobb_deg,

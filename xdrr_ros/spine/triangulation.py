@@ -63,3 +63,14 @@ def triangulate(views, picks):
         res.append(float(np.sqrt((sol.fun ** 2).reshape(2, 2).sum(-1).mean())))
         gaps.append(_ray_gap(views, (a, b)))
     return Triangulation(np.array(pts), np.array(res), np.array(gaps))
+
+
+def centres_from_picks(views, picks):
+    """Body centres picked in both views ``picks`` {label: (uv in view 0 (2,), uv in view 1 (2,))} ->
+    ({label: world point (3,)}, {label: (residual px, ray gap mm)}), for :func:`~xdrr_ros.spine.initial_models`."""
+    labels = list(picks)
+    if not labels:
+        return {}, {}
+    tri = triangulate(views, ([picks[lv][0] for lv in labels], [picks[lv][1] for lv in labels]))
+    return ({lv: tri.points[i] for i, lv in enumerate(labels)},
+            {lv: (float(tri.residual_px[i]), float(tri.ray_gap_mm[i])) for i, lv in enumerate(labels)})
