@@ -68,7 +68,7 @@ def plot_pose_errors(variants, levels, path):
     """PNG of paper Fig. 13: box plots per level of the final translation errors (mm, top row: x, y, z of
     the true vertebra frame) and rotation errors (deg, bottom row: rx, ry, rz)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 3, figsize=(4.0 + 0.45 * len(levels) * 3, 6.0), sharex=True)
+    fig, axes = plt.subplots(2, 3, figsize=(min(16.0, 4.0 + 0.25 * len(levels) * 3), 6.0), sharex=True)
     for row, (key, unit) in enumerate((("final_translation_error_mm", "mm"), ("final_rotation_error_deg", "deg"))):
         for axis in range(3):
             data = [[r[key][axis] for v in variants for r in v["rows"] if r["level"] == lv] for lv in levels]
