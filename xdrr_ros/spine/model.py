@@ -6,10 +6,10 @@ Between consecutive levels i (upper) and i+1 (lower) the model holds the relativ
 ``M_i = T_i^-1 T_{i+1}`` (rigid parts) of the template CT as its mean, with standard deviations:
 
 * relative rotation, per local axis (X anterior: lateral bending, Y left: flexion-extension, Z cranial:
-  axial rotation): half the segmental range of motion of White & Panjabi (Clinical Biomechanics of the Spine,
-  2nd ed. 1990, Table 2-8, representative values): thoracic T1-T10 lateral bending 6 deg, flexion-extension
-  4-6 deg, axial rotation 8-9 deg; T10-L1 8-9 / 12 / 2 deg; lumbar 6 / 12-17 / 2 deg (a range ~ +-2 SD of
-  the in-vivo spread, so SD = range / 2 of one side: see :data:`ROTATION_SD_DEG`);
+  axial rotation): half the representative segmental range of motion of White & Panjabi (Clinical
+  Biomechanics of the Spine, 2nd ed. 1990): upper thoracic lateral bending 6 deg, flexion-extension 4-6 deg,
+  axial rotation 8-9 deg; T10-L1 8-9 / 12 / 2 deg; lumbar 6 / 12-17 / 2 deg; floored at 1.5 deg (an
+  assumption: ranges are motion limits, not population spreads; see :data:`ROTATION_SD_DEG`);
 * relative translation (the lower body centre seen in the upper vertebra's frame, per axis, divided by the
   spine's scale): :data:`TRANSLATION_SD_MM` (2 mm along the axis: the SD of disc height of the order of 1-2 mm
   in adults, Koeller et al., Spine 1986; 2.5 mm shear across), an assumption of the order of the literature.
