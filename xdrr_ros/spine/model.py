@@ -11,8 +11,8 @@ Between consecutive levels i (upper) and i+1 (lower) the model holds the relativ
   axial rotation 8-9 deg; T10-L1 8-9 / 12 / 2 deg; lumbar 6 / 12-17 / 2 deg; floored at 1.5 deg (an
   assumption: ranges are motion limits, not population spreads; see :data:`ROTATION_SD_DEG`);
 * relative translation (the lower body centre seen in the upper vertebra's frame, per axis, divided by the
-  spine's scale): :data:`TRANSLATION_SD_MM` (2 mm along the axis: the SD of disc height of the order of 1-2 mm
-  in adults, Koeller et al., Spine 1986; 2.5 mm shear across), an assumption of the order of the literature.
+  spine's scale): :data:`TRANSLATION_SD_MM`, 2 mm along the axis and 2.5 mm across: an assumption (not a
+  literature table), of the order of the inter-subject spread of disc height and of segmental shear.
 
 Sizes per level (body width, depth, height of the CT template, mm) are kept for reference and for the patient
 scale estimate (the spine's arc length against the template's).
