@@ -23,7 +23,9 @@ def add_arguments(parser):
     parser.add_argument("--variants", type=int, default=2, help="number of evaluation variants (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variants 1000 + 100 seed + k)")
     parser.add_argument("--json", required=True, help="output JSON path (the box plot is written next to it)")
-    parser.add_argument("--workers", type=int, default=2, help="registration worker processes (default 2)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="registration worker processes (default 1: measured, 2 processes with one-thread "
+                             "renderers were slower on 2 cores than one process whose renderer uses both)")
     parser.add_argument("--modes", type=int, default=10, help="shape modes per level (default 10)")
     parser.add_argument("--detection-sd", type=float, default=None,
                         help="SD (mm per axis) of the simulated body-centre detections (default: the spine "

@@ -98,7 +98,7 @@ def add_arguments(parser):
     """Arguments of ``xdrr evaluate update``."""
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variant 1000 + 100 seed)")
     parser.add_argument("--json", required=True)
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=1, help="registration worker processes (default 1)")
     parser.add_argument("--modes", type=int, default=10)
     parser.add_argument("--updates", type=int, default=1, help="number of successive moved pairs (default 1)")
     parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")

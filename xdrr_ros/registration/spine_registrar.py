@@ -10,16 +10,18 @@
 the CPUs with threads). With ``workers`` > 1 each worker process (spawned, so no GL context or torch thread
 pool is inherited) holds its own registrar with a one-thread renderer and takes whole vertebrae: the CMA-ES
 loop and the metric, serial Python in one process, then run side by side too. The models are sent to each
-worker once, at start.
+worker once, at start; workers run one BLAS / OpenMP thread each.
 """
 from __future__ import annotations
 
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor
 
 from .registrar import VertebraRegistrar
 
 _WORKER = {}
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _make_registrar(config, models, threads=None):
@@ -50,9 +52,18 @@ class SpineRegistrar:
             self._local, self._pool = _make_registrar(config, models), None
         else:
             self._local = None
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_init_worker, initargs=(config, models))
-            list(self._pool.map(_noop, range(self.workers)))  # start the workers now, not in the first call
+            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+            os.environ.update({k: "1" for k in _THREAD_VARS})  # one BLAS / OpenMP thread per worker
+            try:
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=_init_worker, initargs=(config, models))
+                list(self._pool.map(_noop, range(self.workers)))  # start the workers now, not in the first call
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
 
     def register_all(self, tasks, **overrides):
         """{label: RegistrationResult} for tasks ``(label, patch views, targets (V, H, W), initial pose)``;
