@@ -6,7 +6,7 @@ Losses (Isola et al.): generator ``BCE(D(x, G(x)), 1) + l1_weight * |G(x) - y|_1
 iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by :func:`to_network` (0 mm ->
 -1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
 
-A run lives in one folder: ``checkpoint.pt`` (everything needed to resume: both networks, both optimisers,
+Runs on the GPU when torch sees one (CUDA), else on the CPU. A run lives in one folder: ``checkpoint.pt`` (everything needed to resume: both networks, both optimisers,
 the iteration, the random states, the history), ``best.pt`` (the generator with the lowest validation L1, in
 mm, on the validation variants at training levels), ``history.json`` and ``loss_curve.png``. Running again
 with the same folder resumes where the checkpoint left off. Seeded: the same seed and data give the same run.
@@ -88,7 +88,7 @@ class _Run:
         self.opt_d.load_state_dict(state["opt_d"])
         self.iteration, self.best_val, self.history = state["iteration"], state["best_val"], state["history"]
         sampler_rng.bit_generator.state = state["sampler_rng"]
-        torch.set_rng_state(state["torch_rng"])
+        torch.set_rng_state(state["torch_rng"].cpu())
 
     def set_lr(self, config):
         half = config.iterations // 2
@@ -129,10 +129,11 @@ def validation_l1_mm(generator, inputs, targets, batch=16):
     import torch
 
     generator.eval()
+    device = next(generator.parameters()).device
     errs = []
     with torch.no_grad():
         for i in range(0, len(inputs), batch):
-            pred = from_network(generator(torch.from_numpy(inputs[i:i + batch])).numpy())
+            pred = from_network(generator(torch.from_numpy(inputs[i:i + batch]).to(device)).cpu().numpy())
             errs.append(np.abs(pred - targets[i:i + batch]).mean(axis=(1, 2, 3)))
     generator.train()
     return float(np.concatenate(errs).mean())
@@ -171,10 +172,11 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
     out.mkdir(parents=True, exist_ok=True)
     if config.threads:
         torch.set_num_threads(config.threads)
-    run = _Run(config, "cpu")
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    run = _Run(config, device)
     ckpt = out / "checkpoint.pt"
     if ckpt.exists():
-        run.load(torch.load(ckpt, weights_only=False), sampler.rng)
+        run.load(torch.load(ckpt, weights_only=False, map_location=device), sampler.rng)
     elif init_generator is not None:
         run.g.load_state_dict(init_generator)
     window = []
@@ -183,7 +185,7 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
     while run.iteration < config.iterations:
         run.set_lr(config)
         x, y = sampler.batch(config.batch)
-        window.append(run.step(torch.from_numpy(x), torch.from_numpy(to_network(y)), config))
+        window.append(run.step(torch.from_numpy(x).to(device), torch.from_numpy(to_network(y)).to(device), config))
         run.iteration += 1
         bar.update(1)
         if run.iteration % config.validate_every == 0 or run.iteration == config.iterations:
@@ -195,7 +197,7 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
             window = []
             if val < run.best_val:
                 run.best_val = val
-                torch.save({"g": run.g.state_dict(), "iteration": run.iteration, "val_l1_mm": val}, out / "best.pt")
+                torch.save({"g": {k: v.cpu() for k, v in run.g.state_dict().items()}, "iteration": run.iteration, "val_l1_mm": val}, out / "best.pt")
             torch.save(run.state(sampler.rng), out / "checkpoint.tmp")
             (out / "checkpoint.tmp").replace(ckpt)
             (out / "history.json").write_text(json.dumps({"config": asdict(config), "history": run.history}, indent=1))

@@ -1,0 +1,44 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Translator training: seeded, checkpointed, and a resumed run continues exactly where it stopped."""
+import json
+
+import numpy as np
+
+from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
+from xdrr_ros.translation.training import TrainConfig, from_network, to_network, train
+
+from test_translation_patches import _model, _view
+
+
+def _sampler(seed=0):
+    view = _view()
+    models = {lv: _model(lv, z) for lv, z in (("T7", 30.0), ("T8", 0.0), ("T9", -30.0))}
+    soft = (0.5 + 0.1 * np.random.default_rng(0).random((256, 256))).astype(np.float16)
+    data = VariantData(0, {"pa": view}, {"pa": soft}, {"pa": np.zeros((256, 256), np.float16)}, models)
+    return PairSampler([data], "pa", ["T8"], 64, Augmentation(), seed=seed)
+
+
+def _run(folder, iterations):
+    sampler = _sampler()
+    val_x, val_y = _sampler(seed=9).batch(2)
+    cfg = TrainConfig(size=64, ngf=4, ndf=4, batch=2, iterations=iterations, validate_every=2, threads=1)
+    return train(cfg, sampler, val_x, val_y, folder, progress=False)
+
+
+def test_resumed_training_equals_an_uninterrupted_run(tmp_path):
+    straight = _run(tmp_path / "straight", 4)
+    _run(tmp_path / "resumed", 2)
+    resumed = _run(tmp_path / "resumed", 4)                   # continues from the checkpoint at iteration 2
+    a = json.loads((straight / "history.json").read_text())["history"]
+    b = json.loads((resumed / "history.json").read_text())["history"]
+    assert [h["iteration"] for h in a] == [h["iteration"] for h in b] == [2, 4]
+    for key in ("train_l1_mm", "val_l1_mm", "gan_g", "gan_d"):
+        np.testing.assert_allclose([h[key] for h in a], [h[key] for h in b], rtol=1e-6)
+    for name in ("best.pt", "checkpoint.pt", "loss_curve.png"):
+        assert (resumed / name).stat().st_size > 0
+
+
+def test_target_scaling_round_trips():
+    mm = np.array([0.0, 3.0, 12.0, 23.9])
+    np.testing.assert_allclose(from_network(to_network(mm)), mm, atol=1e-5)
+    assert to_network(-1.0) == -1.0 and from_network(-3.0) == 0.0
