@@ -6,8 +6,8 @@ Losses (Isola et al.): generator ``BCE(D(x, G(x)), 1) + l1_weight * |G(x) - y|_1
 iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by :func:`to_network` (0 mm ->
 -1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
 
-Runs on the GPU when torch sees one (CUDA), else on the CPU. A run lives in one folder: ``checkpoint.pt`` (everything needed to resume: both networks, both optimisers,
-the iteration, the random states, the history), ``best.pt`` (the generator with the lowest validation L1, in
+Runs on the GPU when torch sees one (CUDA), else on the CPU. A run lives in one folder: ``checkpoint.pt``
+(everything needed to resume: both networks, both optimisers, the iteration, the random states, the history), ``best.pt`` (the generator with the lowest validation L1, in
 mm, on the validation variants at training levels), ``history.json`` and ``loss_curve.png``. Running again
 with the same folder resumes where the checkpoint left off. Seeded: the same seed and data give the same run.
 """
@@ -197,7 +197,8 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
             window = []
             if val < run.best_val:
                 run.best_val = val
-                torch.save({"g": {k: v.cpu() for k, v in run.g.state_dict().items()}, "iteration": run.iteration, "val_l1_mm": val}, out / "best.pt")
+                state = {k: v.cpu() for k, v in run.g.state_dict().items()}
+                torch.save({"g": state, "iteration": run.iteration, "val_l1_mm": val}, out / "best.pt")
             torch.save(run.state(sampler.rng), out / "checkpoint.tmp")
             (out / "checkpoint.tmp").replace(ckpt)
             (out / "history.json").write_text(json.dumps({"config": asdict(config), "history": run.history}, indent=1))
