@@ -7,8 +7,9 @@ iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by
 -1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
 
 Runs on the GPU when torch sees one (CUDA), else on the CPU. A run lives in one folder: ``checkpoint.pt``
-(everything needed to resume: both networks, both optimisers, the iteration, the random states, the history), ``best.pt`` (the generator with the lowest validation L1, in
-mm, on the validation variants at training levels), ``history.json`` and ``loss_curve.png``. Running again
+(everything needed to resume: both networks, both optimisers, the iteration, the random states, the
+history), ``best.pt`` (the generator with the lowest validation L1, in mm, on the validation variants at
+training levels), ``history.json`` and ``loss_curve.png``. Running again
 with the same folder resumes where the checkpoint left off. Seeded: the same seed and data give the same run.
 """
 from __future__ import annotations
