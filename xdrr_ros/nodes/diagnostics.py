@@ -21,27 +21,39 @@ def make_status(name: str, level: bytes, message: str, values=None, hardware_id:
 
 
 class DiagnosticsPublisher:
-    """Publishes one node's current status on ``/diagnostics``, on change and every ``period`` seconds."""
+    """Publishes one node's current status on ``/diagnostics``, on change and every ``period`` seconds.
+
+    With ``stage`` (:meth:`set`), a node reports one status per processing stage, named
+    ``<node>: <stage>`` (e.g. ``translator_node: input``, ``translator_node: translation``); every
+    publication carries all stages' latest statuses."""
 
     def __init__(self, node, name: str | None = None, period: float = 1.0):
         self._node = node
         self._name = name or f"{node.get_name()}"
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, diagnostics_qos())
         self._status = make_status(self._name, STALE, "starting")
+        self._stages = {}
         self._timer = node.create_timer(period, self.publish) if period > 0 else None
 
     @property
     def status(self) -> DiagnosticStatus:
-        """The last status set."""
+        """The last status set (any stage)."""
         return self._status
 
-    def set(self, level: bytes, message: str, values=None):
-        """Set the status and publish it now."""
-        self._status = make_status(self._name, level, message, values)
+    def stage_status(self, stage: str) -> DiagnosticStatus | None:
+        """The latest status of one stage (None before it was set)."""
+        return self._stages.get(stage)
+
+    def set(self, level: bytes, message: str, values=None, stage: str | None = None):
+        """Set the status (of ``stage`` when given) and publish it now."""
+        name = self._name if stage is None else f"{self._name}: {stage}"
+        self._status = make_status(name, level, message, values)
+        if stage is not None:
+            self._stages[stage] = self._status
         self.publish()
 
     def publish(self):
-        """Publish the current status (stamped now)."""
-        msg = DiagnosticArray(status=[self._status])
+        """Publish the current status, or every stage's latest status (stamped now)."""
+        msg = DiagnosticArray(status=list(self._stages.values()) if self._stages else [self._status])
         msg.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(msg)

@@ -3,6 +3,12 @@
 
 - :func:`sensor_data_qos` for image / camera-info inputs: KEEP_LAST 5, BEST_EFFORT, VOLATILE (= rclpy's
   ``qos_profile_sensor_data``). A best-effort subscriber also accepts a reliable publisher.
+- :func:`xray_qos` for the X-ray images and their camera infos (the translator's inputs): KEEP_LAST 2,
+  RELIABLE, VOLATILE by default. An X-ray frame is large (a 1024x1024 float image is 4 MB, ~70 UDP fragments)
+  and infrequent (one shot every few seconds, each a radiation dose): under BEST_EFFORT one lost fragment
+  loses the sample and with it the whole biplanar pair, while retransmission costs little at this rate.
+  A RELIABLE subscriber does not match a BEST_EFFORT publisher, so ``reliable=False`` (the translator's
+  ``image_reliability`` parameter) accepts sensor-data publishers.
 - :func:`result_qos` for results streamed per X-ray pair (patches, registrations, poses, markers, spine):
   KEEP_LAST 10, RELIABLE, VOLATILE.
 - :func:`latched_qos` for state that late joiners must get (initial models, the last reconstruction):
@@ -20,6 +26,13 @@ RESULT_DEPTH = 10
 def sensor_data_qos(depth: int = SENSOR_DATA_DEPTH) -> QoSProfile:
     """Sensor inputs (X-ray images, camera infos): KEEP_LAST depth, BEST_EFFORT, VOLATILE."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def xray_qos(reliable: bool = True, depth: int = 2) -> QoSProfile:
+    """X-ray images and camera infos: KEEP_LAST depth, RELIABLE (or BEST_EFFORT), VOLATILE."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 
 

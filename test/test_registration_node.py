@@ -1,0 +1,154 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""registration_node in-process: ground-truth DRR patches of three real-CT vertebrae (64 px) -> poses within
+1 mm landmark RMS from starts displaced by ~3 mm / 3 deg; lifecycle driven in-process; bad input -> ERROR
+diagnostics naming the input, no pose, and the next valid input is still registered; warm start."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+from node_case import LEVELS, diagnostics_with, small_case, spin_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from visualization_msgs.msg import MarkerArray
+from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
+
+from xdrr_ros.nodes.conversions import drr_patch_to_msg, make_header, vertebrae_to_array_msg
+from xdrr_ros.nodes.qos import diagnostics_qos, latched_qos, result_qos
+from xdrr_ros.nodes.registration_node import RegistrationNode
+
+SIZE = 64
+ACCURACY_MM = 1.0
+
+
+@pytest.fixture(scope="module")
+def case():
+    from xdrr_ros.phantom.ground_truth import ground_truth_patches
+
+    truth, initial, views = small_case()
+    gt = ground_truth_patches(truth, views, size=SIZE)
+    return truth, initial, views, gt
+
+
+def patch_array_msg(gt, stamp, levels=LEVELS):
+    header = make_header("xray_world", stamp)
+    msg = DrrPatchArray(header=header)
+    for lv in levels:
+        for name, p in gt[lv].items():
+            full = p.view  # the patch view; the message carries the full view + A
+            msg.patches.append(drr_patch_to_msg(lv, name, p.image, p.a, _full_view(full, p.a),
+                                                make_header("xray_world", stamp)))
+    return msg
+
+
+def _full_view(patch_view, a):
+    from xdrr_ros.geometry.projection import ProjectionModel
+
+    return ProjectionModel(np.linalg.inv(a) @ patch_view.p, 256, 256)
+
+
+class Probe(Node):
+    def __init__(self, context):
+        super().__init__("probe", context=context)
+        self.regs, self.poses, self.markers, self.diagnostics = [], [], [], []
+        self.create_subscription(VertebraRegistrationArray, "xdrr/registrations", self.regs.append, result_qos())
+        self.create_subscription(PoseArray, "xdrr/vertebra_poses", self.poses.append, result_qos())
+        self.create_subscription(MarkerArray, "xdrr/vertebra_markers", self.markers.append, result_qos())
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, diagnostics_qos())
+        self.models_pub = self.create_publisher(VertebraModelArray, "xdrr/initial_models", latched_qos())
+        self.patches_pub = self.create_publisher(DrrPatchArray, "xdrr/drr_patches", result_qos())
+
+
+@pytest.fixture
+def system(rclpy_context, case):
+    truth, initial, views, gt = case
+    node = RegistrationNode(context=rclpy_context, parameter_overrides=[
+        Parameter("mesh_source", value="phantom_ct"), Parameter("restarts", value=0),
+        Parameter("marker_faces", value=300)])
+    probe = Probe(rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    probe.models_pub.publish(vertebrae_to_array_msg(initial.values(), make_header("xray_world")))
+    assert spin_until(ex, lambda: node.models is not None and len(node.models) == 3)
+    yield node, probe, ex
+    ex.shutdown()
+    node.close()
+    node.destroy_node()
+    probe.destroy_node()
+
+
+def _landmark_rms(reg, truth):
+    lm = np.array([[p.x, p.y, p.z] for p in reg.fitted.landmarks]) * 1000.0
+    return float(np.sqrt(((lm - truth[reg.label].landmarks_world()) ** 2).sum(1).mean()))
+
+
+def test_registers_to_ground_truth(system, case):
+    node, probe, ex = system
+    truth, initial, _, gt = case
+    probe.patches_pub.publish(patch_array_msg(gt, 1.0))
+    assert spin_until(ex, lambda: probe.regs and probe.poses and probe.markers, 60.0)
+    regs = probe.regs[-1].registrations
+    assert [r.label for r in regs] == list(LEVELS)
+    for r in regs:
+        assert r.status in (0, 1), r.message
+        assert _landmark_rms(r, truth) < ACCURACY_MM, (r.label, _landmark_rms(r, truth))
+    poses = probe.poses[-1]
+    assert poses.header.frame_id == "xray_world" and len(poses.poses) == 3
+    want = truth["T9"].pose[:3, 3] / 1000.0
+    got = poses.poses[1].position
+    assert np.linalg.norm([got.x - want[0], got.y - want[1], got.z - want[2]]) < 1e-3
+    q = poses.poses[1].orientation
+    assert abs(np.linalg.norm([q.x, q.y, q.z, q.w]) - 1.0) < 1e-9
+    markers = probe.markers[-1].markers
+    assert markers[0].action == markers[0].DELETEALL and len(markers) == 4
+    assert all(m.type == m.TRIANGLE_LIST and len(m.points) % 3 == 0 and m.points for m in markers[1:])
+    assert spin_until(ex, lambda: diagnostics_with(probe, DiagnosticStatus.OK, "vertebrae registered"))
+    # a second pair shortly after starts from the last results (warm start)
+    probe.patches_pub.publish(patch_array_msg(gt, 2.0))
+    assert spin_until(ex, lambda: len(probe.regs) >= 2, 60.0)
+    status = node.diagnostics.stage_status("registration")
+    assert {v.key: v.value for v in status.values}["warm_started"] == " ".join(LEVELS)
+
+
+def test_bad_patches_are_rejected_and_next_valid_processed(system, case):
+    node, probe, ex = system
+    _, _, _, gt = case
+    bad = patch_array_msg(gt, 3.0, levels=("T9",))
+    bad.patches[0].image.encoding = "rgb8"                  # wrong encoding in T9/pa
+    probe.patches_pub.publish(bad)
+    probe.patches_pub.publish(DrrPatchArray())              # empty
+    nan = patch_array_msg(gt, 3.1, levels=("T8",))
+    data = np.frombuffer(bytes(nan.patches[1].image.data), np.float32).copy()
+    data[5] = np.nan
+    nan.patches[1].image.data = data.tobytes()
+    probe.patches_pub.publish(nan)
+    one_view = patch_array_msg(gt, 3.2, levels=("T10",))
+    del one_view.patches[1]                                 # lat missing
+    probe.patches_pub.publish(one_view)
+    unknown = patch_array_msg(gt, 3.3, levels=("T9",))
+    for p in unknown.patches:
+        p.label = "X9"
+    probe.patches_pub.publish(unknown)
+    for text in ("T9/pa", "empty", "non-finite", "no patch for view(s) lat", "X9"):
+        assert spin_until(ex, lambda: diagnostics_with(probe, DiagnosticStatus.ERROR, text)), text
+    assert all("xdrr/drr_patches" in s.message for s in diagnostics_with(probe, DiagnosticStatus.ERROR))
+    assert not probe.regs and node.idle()
+    probe.patches_pub.publish(patch_array_msg(gt, 4.0, levels=("T9",)))
+    assert spin_until(ex, lambda: probe.regs, 60.0)
+    assert [r.label for r in probe.regs[-1].registrations] == ["T9"]
+
+
+def test_lifecycle_in_process(system, case):
+    node, probe, ex = system
+    _, _, _, gt = case
+    assert node.trigger_deactivate() is not None
+    probe.patches_pub.publish(patch_array_msg(gt, 5.0, levels=("T9",)))
+    spin_until(ex, lambda: False, 0.5)
+    assert not probe.regs                                   # inactive: nothing registered
+    node.trigger_activate()
+    probe.patches_pub.publish(patch_array_msg(gt, 6.0, levels=("T9",)))
+    assert spin_until(ex, lambda: probe.regs, 60.0)
+    assert node.set_parameters([Parameter("metric", value="BOGUS")])[0].successful is False

@@ -1,0 +1,317 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``registration_node`` (managed): DRR patches + initial models -> registered vertebra poses.
+
+Subscribes ``xdrr/drr_patches`` (``DrrPatchArray``, reliable) and ``xdrr/initial_models``
+(``VertebraModelArray``, reliable + transient local). For every patch array it registers each vertebra onto
+the middle channel of both views (core: ``registration.VertebraRegistrar``, CMA-ES on the mesh DRR: EGL
+renderer on a GPU, the C rasteriser on CPU) in a background thread, so parameter and lifecycle services
+stay responsive; ``workers`` > 1 spreads the vertebrae over threads (CPU backend). While a frame is being
+registered only the newest waiting array is kept. A recent usable result (OK / LOW_CONFIDENCE, at most
+``warm_start_max_age`` s older than the new pair) is the start of the next registration (warm start).
+
+Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one per vertebra with a valid
+patch pair, cranial -> caudal), ``xdrr/vertebra_poses`` (``geometry_msgs/PoseArray``: the usable fits only,
+cranial -> caudal, local vertebra frame -> ``frame_id`` (default ``xray_world``), metres + quaternions; the
+labels are in the registrations and the TF child frames), ``xdrr/vertebra_markers``
+(``visualization_msgs/MarkerArray``: each vertebra's outer mesh decimated to ``marker_faces`` as a
+TRIANGLE_LIST, green OK / amber LOW_CONFIDENCE / red FAILED / grey SKIPPED) and ``/tf`` (``tf2_msgs/TFMessage``:
+``frame_id`` -> ``<tf_prefix><label>`` for the usable fits; only when tf2_msgs is installed).
+``/diagnostics`` stages: ``lifecycle``, ``input`` (an ERROR per rejected input naming it), ``registration``
+(per-vertebra status and seconds, the frame's total).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from geometry_msgs.msg import PoseArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from visualization_msgs.msg import MarkerArray
+from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
+
+from . import diagnostics as diag
+from . import result_conversions as rc
+from .conversions import DEFAULT_FRAME_ID, make_header, stamp_to_seconds
+from .inputs import InputError, model_array, patch_array
+from .model_library import SOURCES, MeshLibrary
+from .node_base import autostart, check_choices, declare, lifecycle_state, run_node
+from .qos import latched_qos, result_qos
+
+VIEWS = ("pa", "lat")
+PATCHES_TOPIC = "xdrr/drr_patches"
+MODELS_TOPIC = "xdrr/initial_models"
+OUT_TOPICS = {"registrations": "xdrr/registrations", "poses": "xdrr/vertebra_poses",
+              "markers": "xdrr/vertebra_markers", "tf": "/tf"}
+METRICS = ("NCC", "NGI", "NCC_GRAD", "NMI", "SSD")
+CHOICES = {"metric": METRICS, "mode": ("rigid", "scale"), "mesh_source": SOURCES}
+USABLE = (0, 1)  # OK, LOW_CONFIDENCE
+
+
+def _declare_parameters(node):
+    declare(node, "autostart", True, "configure and activate at start-up")
+    declare(node, "frame_id", DEFAULT_FRAME_ID, "world frame of the models and results")
+    declare(node, "mesh_source", "auto", "where the vertebra meshes come from", choices=SOURCES)
+    declare(node, "metric", "NCC", "similarity metric", choices=METRICS)
+    declare(node, "mode", "rigid", "registration mode", choices=CHOICES["mode"])
+    declare(node, "popsize", 10, "CMA-ES population size", 4, 200)
+    declare(node, "translation_range", 0.005, "search range of each translation (m) about the start", 0.0, 0.1)
+    declare(node, "rotation_range", math.radians(10.0), "search range of each rotation (rad) about the start",
+            0.0, math.pi / 2)
+    declare(node, "max_evaluations", 0, "cap on cost evaluations per vertebra (0 = the core's default)",
+            0, 1000000)
+    declare(node, "restarts", 2, "extra runs while the confidence is low", 0, 10)
+    declare(node, "seed", 0, "seed of the optimiser", 0, 2 ** 31 - 1)
+    declare(node, "low_confidence", 0.9, "confidence below which a fit is LOW_CONFIDENCE", 0.0, 1.0)
+    declare(node, "failed_confidence", 0.3, "confidence below which a fit is FAILED", 0.0, 1.0)
+    declare(node, "workers", 1, "registration threads (CPU backend; the GL backend uses 1)", 1, 32)
+    declare(node, "warm_start", True, "start from the last usable result when it is recent")
+    declare(node, "warm_start_max_age", 30.0, "a result older than this (s, by stamp) is not a warm start",
+            0.0, 86400.0)
+    declare(node, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
+    declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
+
+
+class RegistrationNode(LifecycleNode):
+    """Registers every vertebra of each DrrPatchArray; publishes results, poses, markers and TF."""
+
+    def __init__(self, node_name: str = "registration_node", **kwargs):
+        super().__init__(node_name, **kwargs)
+        _declare_parameters(self)
+        self.add_on_set_parameters_callback(self._validate)
+        self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.models, self.last_results, self.last_output = None, {}, None
+        self.frames_done = 0
+        self._frames, self._job, self._pending, self._busy = None, None, None, False
+        self._lock = threading.Lock()
+        self._subs, self._pubs, self._markers_mesh = [], {}, {}
+        autostart(self)
+
+    def _validate(self, params):
+        reason = check_choices(params, CHOICES)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    def _config(self):
+        from ..registration import RegistrationConfig
+
+        evals = int(self._p("max_evaluations"))
+        return RegistrationConfig(
+            mode=self._p("mode"), metric=self._p("metric"), popsize=int(self._p("popsize")),
+            translation_range_mm=1000.0 * float(self._p("translation_range")),
+            rotation_range_deg=math.degrees(float(self._p("rotation_range"))),
+            max_evaluations=evals or None, restarts=int(self._p("restarts")), seed=int(self._p("seed")),
+            low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")))
+
+    # --- lifecycle ------------------------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Create the registrar (renderer), its worker threads, the publishers and subscriptions."""
+        t0 = time.perf_counter()
+        try:
+            self._frames = FrameRegistrarFactory.make(self._config(), int(self._p("workers")))
+        except Exception as e:  # noqa: BLE001 - a renderer that cannot start is a configure failure
+            self.get_logger().error(f"configure failed: {e}")
+            self.diagnostics.set(diag.ERROR, f"configure failed: {e}", stage="lifecycle")
+            return TransitionCallbackReturn.FAILURE
+        self._library = MeshLibrary(self._p("mesh_source"))
+        self._job = ThreadPoolExecutor(1, thread_name_prefix="xdrr_frame")
+        q = result_qos()
+        self._pubs = {"registrations": self.create_lifecycle_publisher(VertebraRegistrationArray,
+                                                                       OUT_TOPICS["registrations"], q),
+                      "poses": self.create_lifecycle_publisher(PoseArray, OUT_TOPICS["poses"], q),
+                      "markers": self.create_lifecycle_publisher(MarkerArray, OUT_TOPICS["markers"], q)}
+        if rc.TFMessage is not None:
+            self._pubs["tf"] = self.create_lifecycle_publisher(rc.TFMessage, OUT_TOPICS["tf"], q)
+        else:
+            self.get_logger().warning("tf2_msgs is not installed: no /tf (run tools/setup_env.sh)")
+        self._subs = [self.create_subscription(DrrPatchArray, PATCHES_TOPIC, self._on_patches, result_qos()),
+                      self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models, latched_qos())]
+        self.diagnostics.set(diag.OK, "configured", {"configure_s": f"{time.perf_counter() - t0:.3f}",
+                                                     "workers": self._frames.workers}, stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Start registering."""
+        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop registering new frames (a frame under way finishes; its results are not published)."""
+        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Release the registrar, threads, publishers and subscriptions."""
+        self.close()
+        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Release everything."""
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def close(self):
+        """Wait for the frame under way, stop the threads, destroy publishers and subscriptions."""
+        if self._job is not None:
+            self._job.shutdown(wait=True, cancel_futures=True)
+            self._job = None
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+        for s in self._subs:
+            self.destroy_subscription(s)
+        for p in self._pubs.values():
+            self.destroy_lifecycle_publisher(p)
+        self._subs, self._pubs = [], {}
+
+    def idle(self) -> bool:
+        """True when no frame is being registered or waiting."""
+        with self._lock:
+            return not self._busy and self._pending is None
+
+    # --- inputs ---------------------------------------------------------------------------------------------
+    def _reject(self, reason: str, topic: str):
+        self.get_logger().error(reason)
+        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
+
+    def _on_models(self, msg):
+        try:
+            models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))
+        except InputError as e:
+            return self._reject(f"{e}; keeping the previous models", e.topic)
+        self.models = models
+        self._frames.set_models(models)
+        for reason in rejected:
+            self._reject(reason, MODELS_TOPIC)
+        if not rejected:
+            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": MODELS_TOPIC}, stage="input")
+        return None
+
+    def _on_patches(self, msg):
+        if lifecycle_state(self) != "active" or self._job is None:
+            return None
+        if not self.models:
+            return self._reject(f"patch array dropped: no initial models received on {MODELS_TOPIC}", MODELS_TOPIC)
+        try:
+            pairs, rejected = patch_array(msg, PATCHES_TOPIC, VIEWS)
+        except InputError as e:
+            return self._reject(str(e), e.topic)
+        for label in [k for k in pairs if k not in self.models]:
+            rejected.append(f"{PATCHES_TOPIC}: {label}: no initial model for this vertebra")
+            del pairs[label]
+        for reason in rejected:
+            self._reject(reason, PATCHES_TOPIC)
+        if not pairs:
+            return None
+        self._enqueue((msg.header, pairs))
+        return None
+
+    def _enqueue(self, frame):
+        with self._lock:
+            if self._busy:
+                if self._pending is not None:
+                    self.get_logger().warning("registration busy: an older waiting patch array is dropped")
+                self._pending = frame
+                return
+            self._busy = True
+        self._job.submit(self._run_frames, frame)
+
+    def _run_frames(self, frame):
+        while frame is not None:
+            try:
+                self._register(*frame)
+            except Exception as e:  # noqa: BLE001 - a failing frame must not stop the node
+                self.get_logger().error(f"registration of a frame failed: {e!r}")
+                self.diagnostics.set(diag.ERROR, f"registration failed: {e!r}", stage="registration")
+            with self._lock:
+                frame, self._pending = self._pending, None
+                self._busy = frame is not None
+
+    # --- work (job thread) ----------------------------------------------------------------------------------
+    def _start_pose(self, label, stamp):
+        last = self.last_results.get(label)
+        if (self._p("warm_start") and last is not None and last[1].status in USABLE
+                and 0.0 <= stamp - last[0] <= float(self._p("warm_start_max_age"))):
+            return last[1].pose, True
+        return self.models[label].pose, False
+
+    def _register(self, header, pairs):
+        t0 = time.perf_counter()
+        stamp = stamp_to_seconds(header.stamp)
+        jobs, warm = {}, []
+        for label, patches in pairs.items():
+            pose, is_warm = self._start_pose(label, stamp)
+            warm += [label] if is_warm else []
+            jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
+        results = self._frames.register_frame(jobs)
+        for label, res in results.items():
+            self.last_results[label] = (stamp, res)
+        out_header = make_header(self._p("frame_id"), header.stamp)
+        self._publish(out_header, results)
+        total = time.perf_counter() - t0
+        self.frames_done += 1
+        worst = max((int(r.status) for r in results.values()), default=0)
+        level = diag.OK if worst == 0 else (diag.WARN if worst == 1 else diag.ERROR)
+        values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
+                  for k, r in results.items()}
+        values.update({"frame_s": f"{total:.3f}", "stamp": f"{stamp:.3f}", "warm_started": " ".join(warm),
+                       "frames": self.frames_done})
+        self.diagnostics.set(level, f"{len(results)} vertebrae registered in {total:.2f} s", values,
+                             stage="registration")
+
+    def _publish(self, header, results):
+        if lifecycle_state(self) != "active":
+            return
+        regs = {k: rc.registration_to_msg(k, r, self._frames.landmarks(k), header, VIEWS) for k, r in results.items()}
+        usable = {k: r.pose for k, r in results.items() if int(r.status) in USABLE}
+        msgs = {"registrations": rc.registrations_to_array_msg(regs, header),
+                "poses": rc.poses_to_pose_array(usable, header)}
+        if int(self._p("marker_faces")) > 0:
+            msgs["markers"] = self._markers(header, results)
+        if "tf" in self._pubs:
+            msgs["tf"] = rc.poses_to_tf_message(usable, header, self._p("tf_prefix"))
+        for key, m in msgs.items():
+            self._pubs[key].publish(m)
+        self.last_output = msgs
+
+    def _markers(self, header, results):
+        from ..anatomy.labels import level_index
+        from ..registration.multires import decimate_two_layer
+
+        faces = int(self._p("marker_faces"))
+        markers = []
+        for k, r in results.items():
+            mesh = self._frames.mesh(k)
+            key = (k, id(mesh), faces)
+            if key not in self._markers_mesh:
+                self._markers_mesh[key] = decimate_two_layer(mesh, faces)[0]
+            small = self._markers_mesh[key]
+            markers.append(rc.mesh_marker(k, level_index(k), r.pose, small.outer, small.faces, int(r.status), header))
+        return rc.markers_to_array(markers, header)
+
+
+class FrameRegistrarFactory:
+    """Builds the core frame registrar (a seam for tests)."""
+
+    @staticmethod
+    def make(config, workers):
+        """A :class:`~xdrr_ros.nodes.frame_registrar.FrameRegistrar`."""
+        from .frame_registrar import FrameRegistrar
+
+        return FrameRegistrar(config, workers)
+
+
+def main(args=None):
+    """Console script ``registration_node``."""
+    return run_node(RegistrationNode, args, threads=2)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

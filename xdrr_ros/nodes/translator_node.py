@@ -1,0 +1,226 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``translator_node`` (managed): biplanar X-rays + initial models -> per-vertebra DRR-like patches.
+
+Subscribes (names remappable): ``xray/pa/image``, ``xray/pa/camera_info``, ``xray/lat/image``,
+``xray/lat/camera_info`` (``sensor_msgs/Image`` + ``CameraInfo``; QoS :func:`~xdrr_ros.nodes.qos.xray_qos`:
+RELIABLE by default, see there why; ``image_reliability: best_effort`` for sensor-data publishers) and
+``xdrr/initial_models`` (``VertebraModelArray``, reliable + transient local). The four X-ray messages are
+paired by stamp (:class:`~xdrr_ros.nodes.sync.StampSynchroniser`, ``sync_tolerance`` seconds, sets older than
+``max_age`` seconds behind the newest stamp dropped as stale). Each pair is cropped and translated about the
+latest initial models (core: ``translation.translator.Translator``) and published on ``xdrr/drr_patches``
+(``DrrPatchArray``, RELIABLE; header = the PA image's stamp, frame = ``frame_id``).
+
+Lifecycle: configure loads the weights (the heavy part) and creates the publisher and subscriptions;
+activate starts processing; ``autostart`` (default true) does both at start-up. Bad input (wrong encoding,
+NaN/Inf, image size not matching its CameraInfo, missing or degenerate P, a view missing or stale,
+mismatched stamps, unknown labels, empty or duplicated model arrays) is logged and reported as ERROR on
+``/diagnostics`` (stage ``input``) naming the topic; nothing is published for it and the next valid input is
+processed. Stages on ``/diagnostics``: ``lifecycle``, ``input``, ``translation`` (with its timing).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from sensor_msgs.msg import CameraInfo, Image
+from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray
+
+from . import diagnostics as diag
+from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
+from .inputs import InputError, check_image_matches_view, model_array, xray_image, xray_view
+from .model_library import SOURCES, MeshLibrary
+from .node_base import autostart, check_choices, declare, run_node
+from .qos import latched_qos, result_qos, xray_qos
+from .sync import StampSynchroniser
+
+VIEWS = ("pa", "lat")
+INPUT_TOPICS = {(v, kind): f"xray/{v}/{kind}" for v in VIEWS for kind in ("image", "camera_info")}
+MODELS_TOPIC = "xdrr/initial_models"
+PATCHES_TOPIC = "xdrr/drr_patches"
+CHOICES = {"mesh_source": SOURCES, "image_reliability": ("reliable", "best_effort")}
+
+
+class TranslatorNode(LifecycleNode):
+    """Pairs the X-rays, translates every vertebra's patch, publishes ``DrrPatchArray``."""
+
+    def __init__(self, node_name: str = "translator_node", **kwargs):
+        super().__init__(node_name, **kwargs)
+        declare(self, "autostart", True, "configure and activate at start-up")
+        declare(self, "frame_id", DEFAULT_FRAME_ID, "world frame of the calibrations and models")
+        declare(self, "weights_dir", "", "directory of translator_<view>.pt ('' = the shipped weights)")
+        declare(self, "patch_size", 0, "patch side in pixels the weights must have (0 = the weights' own)", 0, 1024)
+        declare(self, "sync_tolerance", 0.05, "max stamp difference (s) within an X-ray set", 0.0, 10.0)
+        declare(self, "max_age", 5.0, "drop X-ray messages this many seconds older than the newest (stale)",
+                0.01, 3600.0)
+        declare(self, "uncertainty_passes", 0, "stochastic dropout passes for the patch uncertainty (0 = none)",
+                0, 64)
+        declare(self, "bone_bright", True, "bone is bright in the X-ray images (attenuation display)")
+        declare(self, "mesh_source", "auto", "where the vertebra meshes sizing the patches come from",
+                choices=SOURCES)
+        declare(self, "image_reliability", "reliable", "QoS reliability of the X-ray subscriptions",
+                choices=CHOICES["image_reliability"])
+        declare(self, "threads", 0, "torch threads (0 = torch's default)", 0, 64)
+        self.add_on_set_parameters_callback(self._validate)
+        self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.translator = None
+        self.models = None
+        self.last_patches = None
+        self.processed = 0
+        self._subs, self._pub, self._sync, self._library = [], None, None, None
+        autostart(self)
+
+    def _validate(self, params):
+        reason = check_choices(params, CHOICES)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    # --- lifecycle ------------------------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Load the weights, create the publisher, the synchroniser and the subscriptions."""
+        from ..translation.translator import Translator, TranslatorWeightsError
+
+        t0 = time.perf_counter()
+        try:
+            self.translator = Translator(views=VIEWS, size=int(self._p("patch_size")) or None,
+                                         weights_dir=self._p("weights_dir") or None,
+                                         threads=int(self._p("threads")) or None)
+        except TranslatorWeightsError as e:
+            self.get_logger().error(str(e))
+            self.diagnostics.set(diag.ERROR, f"configure failed: {e}", stage="lifecycle")
+            return TransitionCallbackReturn.FAILURE
+        self._library = MeshLibrary(self._p("mesh_source"))
+        self._sync = StampSynchroniser(INPUT_TOPICS, float(self._p("sync_tolerance")), 5, float(self._p("max_age")))
+        self._pub = self.create_lifecycle_publisher(DrrPatchArray, PATCHES_TOPIC, result_qos())
+        self._create_subscriptions()
+        secs = time.perf_counter() - t0
+        self.get_logger().info(f"configured: {self.translator.size} px patches, weights loaded in {secs:.2f} s")
+        self.diagnostics.set(diag.OK, "configured", {"load_s": f"{secs:.3f}", "patch_size": self.translator.size},
+                             stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def _create_subscriptions(self):
+        qos = xray_qos(self._p("image_reliability") == "reliable")
+        for key, topic in INPUT_TOPICS.items():
+            kind = Image if key[1] == "image" else CameraInfo
+            self._subs.append(self.create_subscription(kind, topic, lambda m, k=key: self._on_xray(k, m), qos))
+        self._subs.append(self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models,
+                                                   latched_qos()))
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Start publishing."""
+        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop publishing (inputs are still validated but not translated)."""
+        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Drop the weights, subscriptions and publisher."""
+        self._teardown()
+        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Release everything."""
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _teardown(self):
+        for s in self._subs:
+            self.destroy_subscription(s)
+        self._subs = []
+        if self._pub is not None:
+            self.destroy_lifecycle_publisher(self._pub)
+            self._pub = None
+        self.translator, self._sync = None, None
+
+    def _active(self):
+        return self._state_machine.current_state[1] == "active"
+
+    # --- inputs ---------------------------------------------------------------------------------------------
+    def _reject(self, reason: str, topic: str):
+        self.get_logger().error(reason)
+        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
+
+    def _on_models(self, msg):
+        try:
+            models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))
+        except InputError as e:
+            return self._reject(f"{e}; keeping the previous models", e.topic)
+        self.models = models
+        for reason in rejected:
+            self._reject(reason, MODELS_TOPIC)
+        if not rejected:
+            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": MODELS_TOPIC}, stage="input")
+
+    def _on_xray(self, key, msg):
+        topic = self.resolve_topic_name(INPUT_TOPICS[key])
+        try:
+            item = xray_image(msg, topic) if key[1] == "image" else xray_view(msg, topic)
+        except InputError as e:
+            return self._reject(str(e), topic)
+        if self._sync is None:
+            return None
+        matched = self._sync.add(key, stamp_to_seconds(msg.header.stamp), (msg.header, item))
+        for k, stamp, why in self._sync.drain_dropped():
+            self._reject(f"{self.resolve_topic_name(INPUT_TOPICS[k])}: message stamped {stamp:.3f} s dropped "
+                         f"({why}): no complete X-ray set within {self._sync.tolerance} s "
+                         f"(waiting for {', '.join(INPUT_TOPICS[m] for m in self._sync.missing()) or 'none'})",
+                         INPUT_TOPICS[k])
+        if matched is not None:
+            self._process(matched)
+        return None
+
+    # --- work -----------------------------------------------------------------------------------------------
+    def _process(self, matched):
+        if not self._active():
+            return
+        if not self.models:
+            return self._reject(f"X-ray set dropped: no initial models received on {MODELS_TOPIC}", MODELS_TOPIC)
+        views, images = {}, {}
+        for v in VIEWS:
+            (_, (_, image)), (_, (_, view)) = matched[(v, "image")], matched[(v, "camera_info")]
+            try:
+                check_image_matches_view(image, view, self.resolve_topic_name(INPUT_TOPICS[(v, "image")]))
+            except InputError as e:
+                return self._reject(str(e), e.topic)
+            views[v], images[v] = view, image
+        t0 = time.perf_counter()
+        header = make_header(self._p("frame_id"), matched[("pa", "image")][1][0].stamp)
+        out = DrrPatchArray(header=header)
+        for v in VIEWS:
+            patches = self.translator.translate(images[v], v, views[v], self.models, bool(self._p("bone_bright")),
+                                                int(self._p("uncertainty_passes")))
+            for label in self.models:
+                p = patches[label]
+                out.patches.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
+                    header.frame_id, header.stamp), p.uncertainty))
+        out.patches.sort(key=lambda m: (_order(m.label), VIEWS.index(m.view_name)))
+        secs = time.perf_counter() - t0
+        self._pub.publish(out)
+        self.last_patches, self.processed = out, self.processed + 1
+        self.diagnostics.set(diag.OK, f"{len(self.models)} vertebrae translated",
+                             {"translation_s": f"{secs:.4f}", "stamp": f"{stamp_to_seconds(header.stamp):.3f}",
+                              "sets_processed": self.processed}, stage="translation")
+        return None
+
+
+def _order(label):
+    from ..anatomy.labels import level_index
+
+    return level_index(label)
+
+
+def main(args=None):
+    """Console script ``translator_node``."""
+    return run_node(TranslatorNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
