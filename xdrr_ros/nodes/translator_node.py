@@ -168,11 +168,11 @@ class TranslatorNode(LifecycleNode):
         if self._sync is None:
             return None
         matched = self._sync.add(key, stamp_to_seconds(msg.header.stamp), (msg.header, item))
-        for k, stamp, why in self._sync.drain_dropped():
-            self._reject(f"{self.resolve_topic_name(INPUT_TOPICS[k])}: message stamped {stamp:.3f} s dropped "
-                         f"({why}): no complete X-ray set within {self._sync.tolerance} s "
-                         f"(waiting for {', '.join(INPUT_TOPICS[m] for m in self._sync.missing()) or 'none'})",
-                         INPUT_TOPICS[k])
+        dropped = self._sync.drain_dropped()
+        if dropped:
+            names = ", ".join(f"{self.resolve_topic_name(INPUT_TOPICS[k])} @ {st:.3f} s ({why})" for k, st, why in dropped)
+            self._reject(f"X-ray messages dropped without a complete set within {self._sync.tolerance} s (a view "
+                         f"missing, stale or with a mismatched stamp): {names}", INPUT_TOPICS[dropped[0][0]])
         if matched is not None:
             self._process(matched)
         return None
