@@ -30,6 +30,10 @@ RASTER = Extension(
 # One console script per ROS node: name -> module with main().
 NODES = {
     "initial_models_node": "xdrr_ros.nodes.initial_models_node",
+    "translator_node": "xdrr_ros.nodes.translator_node",
+    "registration_node": "xdrr_ros.nodes.registration_node",
+    "mcap_recorder": "xdrr_ros.nodes.mcap_recorder",
+    "mcap_replay": "xdrr_ros.nodes.mcap_replay",
 }
 
 setup(

@@ -12,7 +12,9 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
+import rclpy
 from conftest import child_env
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -95,3 +97,58 @@ def test_node_survives_missing_file(tmp_path):
     finally:
         rc = _stop(node)
     assert rc == 0, log_path.read_text()
+
+
+def test_registration_node_to_plain_results_subscriber(tmp_path, rclpy_context):
+    """registration_node as its own process (python -m, this checkout), patches and models published from
+    this process, the poses / registrations (/tf when tf2_msgs is installed) received by a third, plain
+    process."""
+    from node_case import small_case
+    from rclpy.executors import SingleThreadedExecutor
+    from test_registration_node import SIZE, patch_array_msg
+    from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray
+
+    from xdrr_ros.nodes.conversions import make_header, vertebrae_to_array_msg
+    from xdrr_ros.nodes.qos import latched_qos, result_qos
+    from xdrr_ros.phantom.ground_truth import ground_truth_patches
+
+    truth, initial, views = small_case()
+    gt = ground_truth_patches({"T9": truth["T9"]}, views, size=SIZE)
+    env = child_env()
+    root = HERE.parent
+    log_path = tmp_path / "reg.log"
+    with open(log_path, "w") as log:
+        reg = subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.registration_node", "--ros-args",
+                                "-p", "mesh_source:=phantom_ct", "-p", "restarts:=0"], cwd=root, env=env,
+                               stdout=log, stderr=subprocess.STDOUT)
+    listener = subprocess.Popen([sys.executable, str(HERE / "external_results_listener.py"), "60"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    node = rclpy.create_node("external_test_source", context=rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    try:
+        models = node.create_publisher(VertebraModelArray, "xdrr/initial_models", latched_qos())
+        patches = node.create_publisher(DrrPatchArray, "xdrr/drr_patches", result_qos())
+        models.publish(vertebrae_to_array_msg([initial["T9"]], make_header("xray_world")))
+        deadline = time.monotonic() + 60.0
+        k = 0
+        while listener.poll() is None and time.monotonic() < deadline:
+            if patches.get_subscription_count() and k * 3.0 < time.monotonic() - deadline + 60.0:
+                patches.publish(patch_array_msg(gt, 1.0 + k, levels=("T9",)))
+                k += 1
+            ex.spin_once(timeout_sec=0.1)
+        out, err = listener.communicate(timeout=5)
+    finally:
+        if listener.poll() is None:
+            listener.kill()
+        rc = _stop(reg)
+        ex.shutdown()
+        node.destroy_node()
+    assert listener.returncode == 0, f"{out}\n{err}\n{log_path.read_text()}"
+    got = json.loads(out.strip().splitlines()[-1])
+    assert rc == 0, log_path.read_text()
+    assert got["frame_id"] == "xray_world" and got["labels"] == ["T9"] and got["status"][0] in (0, 1)
+    assert np.linalg.norm(np.array(got["positions"][0]) - truth["T9"].pose[:3, 3] / 1000.0) < 1e-3
+    assert np.linalg.norm(got["orientations"][0]) == pytest.approx(1.0)
+    if "tf_children" in got:
+        assert got["tf_children"] == ["vertebra_T9"] and got["tf_parents"] == ["xray_world"]

@@ -1,0 +1,22 @@
+# Parameters of registration_node (xdrr_ros/nodes/registration_node.py). SI units: m, rad, s.
+# Use: registration_node --ros-args --params-file config/registration.yaml
+registration_node:
+  ros__parameters:
+    autostart: true              # create the renderer and activate at start-up
+    frame_id: "xray_world"       # world frame of the models and results
+    mesh_source: "auto"          # auto | message | phantom_ct
+    metric: "NCC"                # NCC | NGI | NCC_GRAD | NMI | SSD
+    mode: "rigid"                # rigid | scale
+    popsize: 10                  # CMA-ES population
+    translation_range: 0.005     # m, per axis about the start
+    rotation_range: 0.1745329252 # rad (10 deg), per axis about the start
+    max_evaluations: 0           # per vertebra; 0 = the core's default
+    restarts: 2                  # extra runs while the confidence is low
+    seed: 0
+    low_confidence: 0.9
+    failed_confidence: 0.3
+    workers: 1                   # registration threads (CPU backend)
+    warm_start: true             # start from the last usable result when recent
+    warm_start_max_age: 30.0     # s (by stamp)
+    marker_faces: 1500           # faces per vertebra marker; 0 = no markers
+    tf_prefix: "vertebra_"       # TF child frame = <tf_prefix><label>
