@@ -20,6 +20,9 @@
   <exec_depend>shape_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>xdrr_msgs</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>

@@ -51,7 +51,7 @@ setup(
     # both against the imports); versions are pinned in requirements.txt
     install_requires=["setuptools", "numpy", "scipy", "opencv-python-headless", "scikit-image", "matplotlib",
                       "trimesh", "fast-simplification", "PyYAML", "torch", "moderngl", "cma", "nibabel",
-                      "tqdm"],
+                      "tqdm", "mcap"],
     zip_safe=False,
     maintainer="xdrr_ros authors",
     maintainer_email="xdrr_ros@example.org",

@@ -13,7 +13,8 @@ PYTHON_DEPS = {"numpy": ("python3-numpy", "numpy"), "scipy": ("python3-scipy", "
                "cv2": ("python3-opencv", "opencv-python-headless"), "skimage": ("python3-skimage", "scikit-image"),
                "matplotlib": ("python3-matplotlib", "matplotlib"), "trimesh": ("python3-trimesh-pip", "trimesh"),
                "yaml": ("python3-yaml", "PyYAML"), "torch": (None, "torch"), "moderngl": (None, "moderngl"),
-               "cma": (None, "cma"), "nibabel": (None, "nibabel"), "tqdm": ("python3-tqdm", "tqdm")}
+               "cma": (None, "cma"), "nibabel": (None, "nibabel"), "tqdm": ("python3-tqdm", "tqdm"),
+               "mcap": (None, "mcap")}
 IMPLICIT = {"fast-simplification"}           # trimesh's quadric decimation (registration/multires.py)
 OPTIONAL = {"diffdrr", "torchio"}            # the bundled CT (pip --no-deps) and the DiffDRR benchmark
 ROS_PREFIXES = ("rclpy", "_msgs", "rcl_interfaces", "builtin_interfaces")

@@ -21,6 +21,8 @@ COMMANDS = {
     ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),
     ("evaluate", "target"): ("xdrr_ros.evaluation.target_comparison", "paper Table III: X-ray vs translated target"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
+    ("record",): ("xdrr_ros.nodes.mcap_recorder", "record topics to a rosbag2-compatible MCAP bag"),
+    ("replay",): ("xdrr_ros.nodes.mcap_replay", "replay an MCAP bag with recorded QoS and timing, /clock"),
 }
 
 

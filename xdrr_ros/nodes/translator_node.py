@@ -170,7 +170,8 @@ class TranslatorNode(LifecycleNode):
         matched = self._sync.add(key, stamp_to_seconds(msg.header.stamp), (msg.header, item))
         dropped = self._sync.drain_dropped()
         if dropped:
-            names = ", ".join(f"{self.resolve_topic_name(INPUT_TOPICS[k])} @ {st:.3f} s ({why})" for k, st, why in dropped)
+            names = ", ".join(f"{self.resolve_topic_name(INPUT_TOPICS[k])} @ {st:.3f} s ({why})"
+                              for k, st, why in dropped)
             self._reject(f"X-ray messages dropped without a complete set within {self._sync.tolerance} s (a view "
                          f"missing, stale or with a mismatched stamp): {names}", INPUT_TOPICS[dropped[0][0]])
         if matched is not None:

@@ -1,0 +1,123 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``mcap_recorder``: records topics into a rosbag2-compatible MCAP bag folder (:mod:`.mcap_bag`).
+
+Discovers topics every ``discovery_period`` seconds (all but ``exclude``, or only ``topics`` when given) and
+subscribes to each with its type's serialized (raw) messages and a QoS that matches every publisher
+(RELIABLE / TRANSIENT_LOCAL only when all publishers offer it, as rosbag2 does); the publishers' offered QoS
+profiles are stored with the channel. Each message is written as it arrives (log time = receive time on the
+node's clock). On SIGINT / SIGTERM the bag is finalised (summary with Statistics, ``metadata.yaml``), so
+every message received before the signal is in the file; the last line printed says how many.
+
+    mcap_recorder --ros-args -p output:=runs/session1
+    xdrr record --output runs/session1 [--topics /xdrr/vertebra_poses /tf]
+"""
+from __future__ import annotations
+
+import datetime
+import importlib
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .mcap_bag import BagWriter
+from .node_base import declare, run_node
+
+DEFAULT_EXCLUDE = ["/rosout", "/parameter_events"]
+
+
+def message_class(type_name: str):
+    """'pkg/msg/Type' -> the generated Python class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def subscription_qos(offered) -> QoSProfile:
+    """A QoS compatible with every offered profile (reliable / transient local only when all offer it)."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def default_output() -> str:
+    """runs/<UTC timestamp>/bag."""
+    return f"runs/{datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')}/bag"
+
+
+class McapRecorder(Node):
+    """Subscribes to the discovered topics and writes every message to the bag."""
+
+    def __init__(self, node_name: str = "mcap_recorder", **kwargs):
+        super().__init__(node_name, **kwargs)
+        declare(self, "output", "", "bag folder to create ('' = runs/<UTC timestamp>/bag)")
+        declare(self, "topics", [""], "topics to record (empty = every discovered topic but exclude)")
+        declare(self, "exclude", DEFAULT_EXCLUDE, "topics never recorded")
+        declare(self, "discovery_period", 0.5, "seconds between topic discoveries", 0.05, 60.0)
+        declare(self, "compression", "zstd", "MCAP chunk compression", choices=("zstd", "lz4", "none"))
+        output = self.get_parameter("output").value or default_output()
+        self.bag = BagWriter(output, self.get_parameter("compression").value)
+        self._subs = {}
+        self._only = {t for t in self.get_parameter("topics").value if t}
+        self._exclude = set(self.get_parameter("exclude").value)
+        self._timer = self.create_timer(float(self.get_parameter("discovery_period").value), self.discover)
+        self.get_logger().info(f"recording to {self.bag.path}")
+        self.discover()
+
+    def discover(self):
+        """Subscribe to topics not yet recorded."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._exclude or (self._only and topic not in self._only):
+                continue
+            type_name = types[0]
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue  # subscribers only: nothing to record yet
+            try:
+                cls = message_class(type_name)
+                self.bag.add_topic(topic, type_name, offered)
+            except (ImportError, AttributeError, OSError, ValueError, StopIteration) as e:
+                self.get_logger().error(f"cannot record {topic} ({type_name}): {e}")
+                self._exclude.add(topic)
+                continue
+            self._subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._on_message(t, data), subscription_qos(offered), raw=True)
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def _on_message(self, topic, data):
+        if not self.bag.closed:
+            self.bag.write(topic, data, self.get_clock().now().nanoseconds)
+
+    def close(self):
+        """Finalise the bag (idempotent) and print the count."""
+        if self.bag.closed:
+            return
+        self.bag.close()
+        counts = ", ".join(f"{k}: {t['count']}" for k, t in self.bag.topics.items())
+        print(f"mcap_recorder: recorded {self.bag.message_count} messages to {self.bag.path} ({counts})",
+              flush=True)
+
+
+def add_arguments(parser):
+    """``xdrr record`` arguments."""
+    parser.add_argument("--output", default="", help="bag folder (default runs/<UTC timestamp>/bag)")
+    parser.add_argument("--topics", nargs="*", default=[], help="topics to record (default all)")
+    parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
+
+
+def run(args):
+    """``xdrr record``: the recorder until SIGINT / SIGTERM."""
+    ros_args = ["xdrr", "--ros-args", "-p", f"output:={args.output}", "-p", f"compression:={args.compression}"]
+    if args.topics:
+        ros_args += ["-p", f"topics:=[{','.join(args.topics)}]"]
+    return run_node(McapRecorder, ros_args, threads=1)
+
+
+def main(args=None):
+    """Console script ``mcap_recorder``."""
+    return run_node(McapRecorder, args, threads=1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

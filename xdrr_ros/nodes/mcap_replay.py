@@ -1,0 +1,179 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``mcap_replay``: republishes a recorded MCAP bag with its recorded QoS and original timing.
+
+One publisher per channel, with the first offered QoS profile stored in the channel metadata (RELIABLE /
+TRANSIENT_LOCAL kept: latched topics such as the initial models stay latched); the recorded serialized
+bytes are published as they are. Messages go out in ``log_time`` order, paced by a steady clock:
+bag time ``t`` is published at ``(t - start - start_offset) / rate`` after the start (``rate`` 2 = twice as
+fast); ``loop`` starts again at the end. ``/clock`` (``rosgraph_msgs/Clock``) carries the bag time, at every
+message and every ``clock_period`` seconds, for ``use_sim_time`` consumers. Publishing runs in its own
+thread, so the node stays responsive; ``delay`` waits before the first message (subscribers to match).
+
+    mcap_replay --ros-args -p bag:=bags/phantom_seed7 -p rate:=1.0
+    xdrr replay bags/phantom_seed7 --rate 2 --loop
+"""
+from __future__ import annotations
+
+import pathlib
+import sys
+import threading
+import time
+
+import yaml
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .mcap_bag import qos_from_dicts
+from .mcap_recorder import message_class
+from .node_base import declare, run_node
+
+
+def bag_file(path) -> pathlib.Path:
+    """A bag folder (its metadata.yaml's first file, else its only .mcap) or an .mcap file -> the file."""
+    p = pathlib.Path(path)
+    if p.is_dir():
+        meta = p / "metadata.yaml"
+        if meta.exists():
+            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            return p / info["relative_file_paths"][0]
+        files = sorted(p.glob("*.mcap"))
+        if not files:
+            raise FileNotFoundError(f"no .mcap file in {p}")
+        return files[0]
+    if not p.exists():
+        raise FileNotFoundError(f"no bag at {p}")
+    return p
+
+
+def _channel_qos(channel):
+    text = channel.metadata.get("offered_qos_profiles", "")
+    qos = qos_from_dicts(yaml.safe_load(text) if text else None)
+    return qos or QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+class McapReplay(Node):
+    """Publishes a bag's messages with their recorded QoS and timing, and /clock."""
+
+    def __init__(self, node_name: str = "mcap_replay", **kwargs):
+        super().__init__(node_name, **kwargs)
+        declare(self, "bag", "", "bag folder or .mcap file to replay")
+        declare(self, "rate", 1.0, "playback speed factor", 0.01, 1000.0)
+        declare(self, "loop", False, "start again at the end")
+        declare(self, "start_offset", 0.0, "skip this many seconds of the bag", 0.0, 1e9)
+        declare(self, "delay", 0.5, "seconds to wait before the first message (subscribers to match)", 0.0, 60.0)
+        declare(self, "clock", True, "publish the bag time on /clock")
+        declare(self, "clock_period", 0.05, "seconds between /clock messages", 0.001, 10.0)
+        declare(self, "topics", [""], "topics to replay (empty = all)")
+        self.path = bag_file(self.get_parameter("bag").value)
+        self.published = 0
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._bag_time = None
+        self._pubs = {}
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self.get_parameter("clock").value else None
+        if self._clock_pub is not None:
+            self.create_timer(float(self.get_parameter("clock_period").value), self._publish_clock)
+        self._create_publishers()
+        self._thread = threading.Thread(target=self._play, name="mcap_replay", daemon=True)
+        self._thread.start()
+
+    def _create_publishers(self):
+        from mcap.reader import make_reader
+
+        only = {t for t in self.get_parameter("topics").value if t}
+        with open(self.path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        for ch in summary.channels.values():
+            if only and ch.topic not in only:
+                continue
+            schema = summary.schemas[ch.schema_id]
+            self._pubs[ch.id] = self.create_publisher(message_class(schema.name), ch.topic, _channel_qos(ch))
+        self.get_logger().info(f"replaying {self.path}: {len(self._pubs)} topics")
+
+    def _publish_clock(self):
+        if self._bag_time is not None and self._clock_pub is not None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(int(self._bag_time), 1_000_000_000)
+            self._clock_pub.publish(msg)
+
+    def _play(self):
+        if self._stop.wait(float(self.get_parameter("delay").value)):
+            return
+        while not self._stop.is_set():
+            self._play_once()
+            if not self.get_parameter("loop").value:
+                break
+        self.finished.set()
+        self.get_logger().info(f"replay finished: {self.published} messages published")
+
+    def _play_once(self):
+        from mcap.reader import make_reader
+
+        rate = float(self.get_parameter("rate").value)
+        offset_ns = int(float(self.get_parameter("start_offset").value) * 1e9)
+        start_wall, first = time.monotonic(), None
+        with open(self.path, "rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                if channel.id not in self._pubs:
+                    continue
+                first = message.log_time if first is None else first
+                if message.log_time - first < offset_ns:
+                    continue
+                due = start_wall + (message.log_time - first - offset_ns) / 1e9 / rate
+                if self._stop.wait(max(0.0, due - time.monotonic())):
+                    return
+                self._bag_time = message.log_time
+                self._publish_clock()
+                self._pubs[channel.id].publish(message.data)
+                self.published += 1
+
+    def close(self):
+        """Stop the publishing thread."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+
+
+def add_arguments(parser):
+    """``xdrr replay`` arguments."""
+    parser.add_argument("bag", help="bag folder or .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    parser.add_argument("--loop", action="store_true", help="start again at the end")
+    parser.add_argument("--start-offset", type=float, default=0.0, help="skip this many seconds")
+    parser.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+
+
+def run(args):
+    """``xdrr replay``: the replay until it ends (or SIGINT / SIGTERM when looping)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    rclpy.init()
+    node = McapReplay(parameter_overrides=[
+        Parameter("bag", value=str(args.bag)), Parameter("rate", value=float(args.rate)),
+        Parameter("loop", value=bool(args.loop)), Parameter("start_offset", value=float(args.start_offset)),
+        Parameter("clock", value=not args.no_clock)])
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not node.finished.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(args=None):
+    """Console script ``mcap_replay`` (runs until SIGINT / SIGTERM)."""
+    return run_node(McapReplay, args, threads=2)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
