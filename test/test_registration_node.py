@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
 
+from xdrr_ros.nodes import result_conversions as rc
 from xdrr_ros.nodes.conversions import drr_patch_to_msg, make_header, vertebrae_to_array_msg
 from xdrr_ros.nodes.qos import diagnostics_qos, latched_qos, result_qos
 from xdrr_ros.nodes.registration_node import RegistrationNode
@@ -57,6 +58,9 @@ class Probe(Node):
         self.create_subscription(PoseArray, "xdrr/vertebra_poses", self.poses.append, result_qos())
         self.create_subscription(MarkerArray, "xdrr/vertebra_markers", self.markers.append, result_qos())
         self.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, diagnostics_qos())
+        self.tf = []
+        if rc.TFMessage is not None:  # tf2_msgs installed (tools/setup_env.sh builds it when missing)
+            self.create_subscription(rc.TFMessage, "/tf", self.tf.append, result_qos())
         self.models_pub = self.create_publisher(VertebraModelArray, "xdrr/initial_models", latched_qos())
         self.patches_pub = self.create_publisher(DrrPatchArray, "xdrr/drr_patches", result_qos())
 
@@ -106,6 +110,12 @@ def test_registers_to_ground_truth(system, case):
     assert markers[0].action == markers[0].DELETEALL and len(markers) == 4
     assert all(m.type == m.TRIANGLE_LIST and len(m.points) % 3 == 0 and m.points for m in markers[1:])
     assert spin_until(ex, lambda: diagnostics_with(probe, DiagnosticStatus.OK, "vertebrae registered"))
+    if rc.TFMessage is not None:
+        assert spin_until(ex, lambda: probe.tf)
+        tf = probe.tf[-1].transforms
+        assert [t.child_frame_id for t in tf] == [f"vertebra_{lv}" for lv in LEVELS]
+        assert {t.header.frame_id for t in tf} == {"xray_world"}
+        assert tf[1].transform.translation.z == pytest.approx(poses.poses[1].position.z)
     # a second pair shortly after starts from the last results (warm start)
     probe.patches_pub.publish(patch_array_msg(gt, 2.0))
     assert spin_until(ex, lambda: len(probe.regs) >= 2, 60.0)

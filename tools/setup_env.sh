@@ -45,13 +45,13 @@ if ! stamp_ok requirements "$REQ_HASH"; then
   stamp_set requirements "$REQ_HASH"
 fi
 
-# 3. The xdrr_msgs interface package (msg_defs/), built with plain CMake + Ninja against the ROS wheels and
-#    installed into the venv prefix (which is the CMake and ament prefix of the wheels). Rebuilt when the
-#    message package's files or the requirements change.
-MSGS_HASH="$( (cd "$ROOT" && find msg_defs -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' \) \
-  | LC_ALL=C sort | xargs cat; echo "$REQ_HASH") | sha256sum | cut -c1-16)"
-if ! stamp_ok msgs "$MSGS_HASH" || [ ! -d "$VENV/share/xdrr_msgs" ]; then
-  log "building xdrr_msgs into $VENV"
+# 3. Interface packages built with plain CMake + Ninja against the ROS wheels and installed into the venv
+#    prefix (which is the CMake and ament prefix of the wheels): xdrr_msgs (msg_defs/), rebuilt when its files
+#    or the requirements change; and tf2_msgs (tools/interfaces/tf2_msgs/, the standard messages), built only
+#    when no tf2_msgs is installed (the wheels lack it; a real ROS 2 install provides it).
+build_interface() {  # build_interface NAME SOURCE_DIR
+  local name="$1" src="$2"
+  log "building $name into $VENV"
   t0=$SECONDS
   # The wheels' exported CMake files carry their builder's Python paths; point them at this venv's Python.
   PY_INCLUDE="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
@@ -60,21 +60,29 @@ if ! stamp_ok msgs "$MSGS_HASH" || [ ! -d "$VENV/share/xdrr_msgs" ]; then
     | xargs -0 -r sed -i \
         -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$NP_INCLUDE#g" \
         -e "s#/opt/python/cp311-cp311/include/python3.11#$PY_INCLUDE#g"
-  BUILD="$VENV/.xdrr-build/xdrr_msgs"
+  BUILD="$VENV/.xdrr-build/$name"
   # A stale CMake cache from an older layout can confuse a rebuild; the build is small, so start clean.
   rm -rf "$BUILD"; mkdir -p "$BUILD"
   (
     export AMENT_PREFIX_PATH="$VENV" VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
     unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
-    cmake -S "$ROOT/msg_defs" -B "$BUILD" -G Ninja -Wno-dev \
+    cmake -S "$src" -B "$BUILD" -G Ninja -Wno-dev \
       -DCMAKE_BUILD_TYPE=Release \
       -DCMAKE_PREFIX_PATH="$VENV" -DCMAKE_INSTALL_PREFIX="$VENV" \
       -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$BUILD.log" 2>&1 \
     && cmake --build "$BUILD" >>"$BUILD.log" 2>&1 \
     && cmake --install "$BUILD" >>"$BUILD.log" 2>&1
-  ) || { tail -n 40 "$BUILD.log" >&2; echo "xdrr_msgs build failed; full log: $BUILD.log" >&2; exit 1; }
+  ) || { tail -n 40 "$BUILD.log" >&2; echo "$name build failed; full log: $BUILD.log" >&2; exit 1; }
+  log "$name built in $((SECONDS - t0)) s"
+}
+MSGS_HASH="$( (cd "$ROOT" && find msg_defs -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' \) \
+  | LC_ALL=C sort | xargs cat; echo "$REQ_HASH") | sha256sum | cut -c1-16)"
+if ! stamp_ok msgs "$MSGS_HASH" || [ ! -d "$VENV/share/xdrr_msgs" ]; then
+  build_interface xdrr_msgs "$ROOT/msg_defs"
   stamp_set msgs "$MSGS_HASH"
-  log "xdrr_msgs built in $((SECONDS - t0)) s"
+fi
+if [ ! -d "$VENV/share/tf2_msgs" ] && ! "$VENV/bin/python" -c 'import tf2_msgs.msg' >/dev/null 2>&1; then
+  build_interface tf2_msgs "$ROOT/tools/interfaces/tf2_msgs"
 fi
 
 # 4. xdrr_ros itself, editable: this also builds the C rasteriser extension in place (xdrr_ros/drr/_raster*.so,
