@@ -14,17 +14,18 @@ OFFSETS = {"T8": [2.0, -2.0, 1.5, 3.0, -2.0, 2.0], "T9": [-2.5, 1.5, 2.0, -3.0, 
            "T10": [1.5, 2.5, -2.0, 2.0, 3.0, -2.0]}
 
 
-def small_case():
-    """(truth {label: VertebraModel}, initial {label: VertebraModel}, views {name: ProjectionModel 256 px})."""
+def small_case(image_size=IMAGE_SIZE):
+    """(truth {label: VertebraModel}, initial {label: VertebraModel}, views {name: ProjectionModel, the
+    phantom's views reduced to ``image_size`` px})."""
     from xdrr_ros.anatomy.vertebra import VertebraModel
     from xdrr_ros.evaluation.cases import phantom_case
     from xdrr_ros.geometry.pose import pose_vector_to_matrix
     from xdrr_ros.geometry.projection import VIEW_NAMES
 
     case = phantom_case(list(LEVELS))
-    f = IMAGE_SIZE / case.views[0].width
+    f = image_size / case.views[0].width
     a = np.array([[f, 0.0, 0.5 * (f - 1.0)], [0.0, f, 0.5 * (f - 1.0)], [0.0, 0.0, 1.0]])
-    views = {n: v.with_patch_transform(a, IMAGE_SIZE, IMAGE_SIZE) for n, v in zip(VIEW_NAMES, case.views)}
+    views = {n: v.with_patch_transform(a, image_size, image_size) for n, v in zip(VIEW_NAMES, case.views)}
     truth = case.vertebrae
     initial = {k: VertebraModel(k, m.mesh, m.landmarks_local, m.pose @ pose_vector_to_matrix(OFFSETS[k]))
                for k, m in truth.items()}
