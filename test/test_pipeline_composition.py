@@ -61,7 +61,7 @@ def run_pipeline(ctx, bag, weights_dir):
         Parameter("weights_dir", value=str(weights_dir or ""))])
     registration = RegistrationNode(context=ctx, parameter_overrides=common + [Parameter("restarts", value=0)])
     replay = McapReplay(context=ctx, parameter_overrides=[Parameter("bag", value=str(bag)),
-                                                           Parameter("delay", value=1.0)])
+                                                          Parameter("delay", value=1.0)])
     nodes = [sink, translator, registration, replay]
     ex = SingleThreadedExecutor(context=ctx)
     for n in nodes:

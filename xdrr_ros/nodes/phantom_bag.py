@@ -79,7 +79,8 @@ def write_bag(out, seed=7, cobb=35.0, pairs=2, period=1.0):
     _topics(w)
     start = make_header("xray_world", T0_NS / 1e9)
     truth = [VertebraModel(lv, None, m.landmarks_local, m.pose) for lv, m in case.models.items()]
-    w.write("/xdrr/initial_models", serialize_message(vertebrae_to_array_msg(_models(case, seed).values(), start)), T0_NS)
+    initial = vertebrae_to_array_msg(_models(case, seed).values(), start)
+    w.write("/xdrr/initial_models", serialize_message(initial), T0_NS)
     w.write("/xdrr/ground_truth", serialize_message(vertebrae_to_array_msg(truth, start)), T0_NS)
     for k in range(pairs):
         t_ns = T0_NS + int((k + 1) * period * 1e9)

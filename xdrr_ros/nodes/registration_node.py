@@ -84,6 +84,7 @@ class RegistrationNode(LifecycleNode):
         _declare_parameters(self)
         self.add_on_set_parameters_callback(self._validate)
         self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
         self.models, self.last_results, self.last_output = None, {}, None
         self.frames_done = 0
         self._frames, self._job, self._pending, self._busy = None, None, None, False
@@ -178,6 +179,7 @@ class RegistrationNode(LifecycleNode):
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def _reject(self, reason: str, topic: str):
+        self.rejected += 1
         self.get_logger().error(reason)
         self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
 

@@ -64,6 +64,7 @@ class TranslatorNode(LifecycleNode):
         declare(self, "threads", 0, "torch threads (0 = torch's default)", 0, 64)
         self.add_on_set_parameters_callback(self._validate)
         self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
         self.translator = None
         self.models = None
         self.last_patches = None
@@ -145,6 +146,7 @@ class TranslatorNode(LifecycleNode):
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def _reject(self, reason: str, topic: str):
+        self.rejected += 1
         self.get_logger().error(reason)
         self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
 
