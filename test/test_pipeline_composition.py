@@ -48,7 +48,7 @@ def write_session(folder, image_size):
         w.write(f"/xray/{v}/image", serialize_message(array_to_image_msg(xrays[v].display, h)), t0 + 10 ** 9)
         w.write(f"/xray/{v}/camera_info", serialize_message(projection_to_camera_info(view, h)), t0 + 10 ** 9)
     w.close()
-    return truth
+    return truth, initial, views, xrays
 
 
 def run_pipeline(ctx, bag, weights_dir):
@@ -83,13 +83,35 @@ def _rms(reg, truth):
     return float(np.sqrt(((lm - truth[reg.label].landmarks_world()) ** 2).sum(1).mean()))
 
 
+def core_results(weights_dir, initial, views, xrays):
+    """The same job by direct core calls (what the nodes must reproduce): {label: fitted landmarks mm}."""
+    from xdrr_ros.registration import RegistrationConfig, VertebraRegistrar
+    from xdrr_ros.translation.translator import Translator
+
+    tr = Translator(weights_dir=weights_dir)
+    translated = {n: tr.translate(xrays[n].display, n, views[n], initial) for n in views}
+    reg = VertebraRegistrar(RegistrationConfig(restarts=0))
+    out = {}
+    for lv, m in initial.items():
+        reg.add_model(lv, m.mesh, m.landmarks_local)
+        pviews = [views[n].with_patch_transform(translated[n][lv].a, tr.size, tr.size) for n in views]
+        res = reg.register(lv, pviews, np.stack([translated[n][lv].image[1] for n in views]), m.pose)
+        out[lv] = res.landmarks_world
+    return out
+
+
 def test_replay_translate_register_in_one_executor(rclpy_context, tmp_path, tiny_weights):  # noqa: F811
-    write_session(tmp_path / "bag", 256)
+    _, initial, views, xrays = write_session(tmp_path / "bag", 256)
     regs = run_pipeline(rclpy_context, tmp_path / "bag", tiny_weights)
     msg = regs[-1]
     assert msg.header.stamp.sec == 51 and msg.header.frame_id == "xray_world"
     assert [r.label for r in msg.registrations] == list(LEVELS)
     assert all(r.evaluations > 0 and r.duration > 0 for r in msg.registrations)
+    # thin nodes: the pipeline gives what the direct core calls give on the same input (seeded, deterministic)
+    want = core_results(tiny_weights, initial, views, xrays)
+    for r in msg.registrations:
+        got = 1000.0 * np.array([[p.x, p.y, p.z] for p in r.fitted.landmarks])
+        assert np.abs(got - want[r.label]).max() < 0.01, r.label
 
 
 def test_pipeline_accuracy_with_shipped_weights(rclpy_context, tmp_path):
@@ -97,8 +119,31 @@ def test_pipeline_accuracy_with_shipped_weights(rclpy_context, tmp_path):
 
     if not all(weights_path(v).exists() for v in ("pa", "lat")):
         pytest.skip("no shipped translator weights in xdrr_ros/translation/weights/")
-    truth = write_session(tmp_path / "bag", SHIPPED_IMAGE_SIZE)
+    truth, *_ = write_session(tmp_path / "bag", SHIPPED_IMAGE_SIZE)
     regs = run_pipeline(rclpy_context, tmp_path / "bag", None)
     errors = {r.label: _rms(r, truth) for r in regs[-1].registrations}
     assert sorted(errors) == sorted(LEVELS)
     assert max(errors.values()) < SHIPPED_ACCURACY_MM, errors
+
+
+def test_session_command_on_a_small_bag(tmp_path, tiny_weights, capsys):  # noqa: F811
+    """``xdrr session`` (the main job through the nodes) on a small bag: replays it, registers, records
+    every topic to a new bag, prints the table and the latency, writes the pictures and summary.json."""
+    import json
+
+    from xdrr_ros.cli import main
+
+    write_session(tmp_path / "bag", 256)
+    rc = main(["session", "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "run"),
+               "--weights-dir", str(tiny_weights), "--timeout", "60"])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["pairs_registered"] == 1 and [r["level"] for r in summary["pairs"][0]["rows"]] == list(LEVELS)
+    assert summary["latency"][0]["latency_s"] > 0 and "node overhead" in out
+    assert sorted(summary["pictures"]) == ["overlay_fitted.png", "overlay_initial.png"]
+    from test_mcap import read_with_rosbags
+
+    topics = {t for t, *_ in read_with_rosbags(tmp_path / "run" / "bag")}
+    assert {"/xray/pa/image", "/xdrr/drr_patches", "/xdrr/registrations", "/xdrr/vertebra_poses",
+            "/xdrr/vertebra_markers", "/xdrr/initial_models"} <= topics

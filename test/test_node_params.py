@@ -1,0 +1,55 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The nodes' parameter files (config/*.yaml) load into the nodes; every parameter has a description and
+numeric ones a range; the bundled bag is small, readable and from a non-training seed."""
+from __future__ import annotations
+
+import pathlib
+
+import pytest
+import yaml
+from rclpy.context import Context
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("module,cls,config", [
+    ("xdrr_ros.nodes.registration_node", "RegistrationNode", "registration.yaml"),
+    ("xdrr_ros.nodes.translator_node", "TranslatorNode", "translator.yaml"),
+])
+def test_parameter_file_loads(module, cls, config):
+    import importlib
+
+    import rclpy
+
+    node_cls = getattr(importlib.import_module(module), cls)
+    ctx = Context()
+    rclpy.init(context=ctx, args=["x", "--ros-args", "--params-file", str(ROOT / "config" / config),
+                                  "-p", "autostart:=false"])
+    try:
+        node = node_cls(context=ctx)
+        want = yaml.safe_load((ROOT / "config" / config).read_text())[node.get_name()]["ros__parameters"]
+        for name, value in want.items():
+            if name != "autostart":
+                assert node.get_parameter(name).value == pytest.approx(value), name
+        for name in want:
+            d = node.describe_parameters([name])[0]
+            assert d.description, name
+            if isinstance(want[name], (int, float)) and not isinstance(want[name], bool):
+                assert d.integer_range or d.floating_point_range, name
+        assert node._state_machine.current_state[1] == "unconfigured"   # autostart false: stays unconfigured
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()
+
+
+def test_bundled_bag():
+    from xdrr_ros.translation.dataset import TRAIN_SEEDS, VALIDATION_SEEDS
+
+    folder = ROOT / "bags" / "phantom_seed7"
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    size = sum(f.stat().st_size for f in folder.iterdir())
+    assert size <= 10 * 1024 * 1024
+    assert 7 not in TRAIN_SEEDS and 7 not in VALIDATION_SEEDS
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts["/xray/pa/image"] == counts["/xray/lat/camera_info"] == 2 and counts["/xdrr/initial_models"] == 1

@@ -1,0 +1,178 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``xdrr session``: the main job through the ROS nodes, composed in ONE process (one executor).
+
+Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay`` into ``translator_node`` and
+``registration_node``, records every topic (inputs and results) with ``mcap_recorder`` to
+``<out>/bag`` (default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints a
+per-vertebra table (landmark RMS against the recorded ground truth, status, confidence, seconds) for each
+X-ray pair, the latency from a pair's arrival to its registrations' publication with the core stage times
+and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``) and
+``summary.json``. The spine model node (issue 10) is not part of it yet.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import pathlib
+import time
+
+import numpy as np
+
+
+def add_arguments(parser):
+    """``xdrr session`` arguments."""
+    parser.add_argument("--bag", default="bags/phantom_seed7", help="recorded session to replay")
+    parser.add_argument("--out", default="", help="output folder (default runs/<UTC timestamp>)")
+    parser.add_argument("--weights-dir", default="", help="translator weights ('' = shipped)")
+    parser.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
+    parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+
+
+def _pairs_in(bag):
+    import yaml
+
+    from .mcap_replay import bag_file
+
+    meta = pathlib.Path(bag_file(bag)).parent / "metadata.yaml"
+    info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+    return next(t["message_count"] for t in info["topics_with_message_count"]
+                if t["topic_metadata"]["name"].endswith("pa/image"))
+
+
+def _make_nodes(args, out):
+    from rclpy.parameter import Parameter
+
+    from .mcap_recorder import McapRecorder
+    from .mcap_replay import McapReplay
+    from .registration_node import RegistrationNode
+    from .session_monitor import SessionMonitor
+    from .translator_node import TranslatorNode
+
+    mesh = Parameter("mesh_source", value="phantom_ct")
+    return {
+        "recorder": McapRecorder(parameter_overrides=[Parameter("output", value=str(out / "bag")),
+                                                      Parameter("discovery_period", value=0.2)]),
+        "translator": TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir", value=args.weights_dir)]),
+        "registration": RegistrationNode(parameter_overrides=[mesh]),
+        "monitor": SessionMonitor(),
+        "replay": McapReplay(parameter_overrides=[Parameter("bag", value=str(args.bag)),
+                                                  Parameter("rate", value=float(args.rate)),
+                                                  Parameter("delay", value=2.0)]),
+    }
+
+
+def _spin(nodes, pairs, timeout):
+    from rclpy.executors import MultiThreadedExecutor
+
+    ex = MultiThreadedExecutor(num_threads=4)
+    for n in nodes.values():
+        ex.add_node(n)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+            if (nodes["replay"].finished.is_set() and nodes["registration"].idle()
+                    and len(nodes["monitor"].results) >= pairs):
+                break
+        end = time.monotonic() + 1.0           # let the last results reach the recorder
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        for key in ("replay", "registration", "recorder"):
+            nodes[key].close()
+        ex.shutdown()
+
+
+def _rows(msg, truth_mm):
+    from ..evaluation.errors import landmark_rms
+
+    rows = []
+    for r in msg.registrations:
+        fitted = 1000.0 * np.array([[p.x, p.y, p.z] for p in r.fitted.landmarks])
+        initial = 1000.0 * np.array([[p.x, p.y, p.z] for p in r.initial.landmarks])
+        truth = truth_mm.get(r.label)
+        rows.append({"level": r.label, "status": ["OK", "LOW_CONFIDENCE", "FAILED", "SKIPPED"][r.status],
+                     "confidence": r.confidence, "seconds": r.duration, "evaluations": r.evaluations,
+                     "initial_rms_mm": None if truth is None else landmark_rms(initial, truth),
+                     "fitted_rms_mm": None if truth is None else landmark_rms(fitted, truth)})
+    return rows
+
+
+def _print_table(stamp, rows):
+    print(f"X-ray pair stamped {stamp:.3f} s:")
+    print(f"{'level':>5} {'status':<15} {'conf':>6} {'RMS initial':>11} {'-> fitted':>9} {'s':>6}")
+    for r in rows:
+        ini = "   n/a" if r["initial_rms_mm"] is None else f"{r['initial_rms_mm']:8.2f} mm"
+        fit = "   n/a" if r["fitted_rms_mm"] is None else f"{r['fitted_rms_mm']:6.2f} mm"
+        print(f"{r['level']:>5} {r['status']:<15} {r['confidence']:6.3f} {ini:>11} {fit:>9} {r['seconds']:6.2f}")
+    known = [r["fitted_rms_mm"] for r in rows if r["fitted_rms_mm"] is not None]
+    if known:
+        print(f"      landmark RMS over {len(known)} vertebrae: {float(np.sqrt(np.mean(np.square(known)))):.2f} mm "
+              f"(mean {np.mean(known):.2f} mm, max {np.max(known):.2f} mm)")
+
+
+def _pictures(out, monitor, msg):
+    import cv2
+
+    from .conversions import camera_info_to_projection, image_msg_to_array, msg_to_vertebra
+    from .model_library import MeshLibrary
+    from ..phantom.simulate_cli import overlay_picture
+
+    lib = MeshLibrary("phantom_ct")
+    full_views = {}
+    for name in ("pa", "lat"):
+        info = monitor.camera_infos.get(name)
+        if info is None or name not in monitor.images:
+            return []
+        full_views[name] = camera_info_to_projection(info)
+    images = {n: image_msg_to_array(monitor.images[n], dtype=np.float32) for n in full_views}
+    images = {n: im / max(float(im.max()), 1e-6) for n, im in images.items()}
+    written = []
+    for which in ("initial", "fitted"):
+        models = {r.label: msg_to_vertebra(getattr(r, which), mesh=lib.mesh(r.label)) for r in msg.registrations}
+        path = out / f"overlay_{which}.png"
+        cv2.imwrite(str(path), overlay_picture(images, full_views, models))
+        written.append(path.name)
+    return written
+
+
+def run(args):
+    """``xdrr session``."""
+    import rclpy
+
+    out = pathlib.Path(args.out or f"runs/{datetime.datetime.now(datetime.timezone.utc):%Y%m%dT%H%M%SZ}")
+    out.mkdir(parents=True, exist_ok=True)
+    pairs = _pairs_in(args.bag)
+    t0 = time.perf_counter()
+    rclpy.init()
+    try:
+        nodes = _make_nodes(args, out)
+        _spin(nodes, pairs, args.timeout)
+        monitor = nodes["monitor"]
+        summary = _report(out, monitor, nodes["recorder"].bag, time.perf_counter() - t0)
+        for n in nodes.values():
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0 if summary["pairs_registered"] == pairs else 1
+
+
+def _report(out, monitor, bag, wall_s):
+    truth = monitor.truth_landmarks_mm()
+    pairs = []
+    for stamp, (_, msg) in sorted(monitor.results.items()):
+        rows = _rows(msg, truth)
+        _print_table(stamp, rows)
+        pairs.append({"stamp": stamp, "rows": rows})
+    lat = monitor.latencies()
+    for r in lat:
+        print(f"pair {r['stamp']:.3f} s: latency {r['latency_s']:.2f} s from the X-ray pair's arrival to the "
+              f"registrations (translation {r['translation_s']:.2f} s + registration {r['registration_s']:.2f} s "
+              f"core; node overhead {r['overhead_s']:.3f} s)")
+    pictures = _pictures(out, monitor, monitor.results[max(monitor.results)][1]) if monitor.results else []
+    summary = {"pairs_registered": len(pairs), "pairs": pairs, "latency": lat, "wall_s": wall_s,
+               "recording": str(bag.path), "recorded_messages": bag.message_count, "pictures": pictures}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(f"recorded {bag.message_count} messages to {bag.path}; wrote {out}/summary.json "
+          f"{' '.join(pictures)}; wall time {wall_s:.1f} s")
+    return summary

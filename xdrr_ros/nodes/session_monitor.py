@@ -1,0 +1,80 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""The observer of a session (``xdrr session``): a plain node that listens like any consumer would and
+collects what the report needs.
+
+- X-ray arrivals: the time (steady clock) the last of the four messages of each stamp arrived;
+- registrations (``xdrr/registrations``), with their arrival time: latency = registrations' arrival - the
+  pair's arrival, per stamp;
+- ground truth (``xdrr/ground_truth``, latched, optional) for the errors;
+- stage timings from ``/diagnostics`` (``translation_s`` of translator_node, ``frame_s`` of
+  registration_node) per stamp: node overhead = latency - (translation + registration core time).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+from xdrr_msgs.msg import VertebraModelArray, VertebraRegistrationArray
+
+from .conversions import stamp_to_seconds
+from .qos import diagnostics_qos, latched_qos, result_qos, xray_qos
+
+
+class SessionMonitor(Node):
+    """Collects arrivals, results, ground truth and stage timings."""
+
+    def __init__(self, node_name: str = "session_monitor", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.image_arrivals = {}   # stamp -> {view: steady time}
+        self.results = {}          # stamp -> (steady time, VertebraRegistrationArray)
+        self.truth = None
+        self.images = {}           # view -> last Image message
+        self.camera_infos = {}     # view -> last CameraInfo message
+        self.stage_s = {}          # (stage, stamp) -> seconds
+        for v in ("pa", "lat"):
+            self.create_subscription(Image, f"xray/{v}/image", lambda m, v=v: self._on_image(v, m), xray_qos())
+            self.create_subscription(CameraInfo, f"xray/{v}/camera_info",
+                                     lambda m, v=v: self.camera_infos.__setitem__(v, m), xray_qos())
+        self.create_subscription(VertebraRegistrationArray, "xdrr/registrations", self._on_regs, result_qos())
+        self.create_subscription(VertebraModelArray, "xdrr/ground_truth", self._on_truth, latched_qos())
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
+
+    def _on_image(self, view, msg):
+        self.image_arrivals.setdefault(round(stamp_to_seconds(msg.header.stamp), 6), {})[view] = time.monotonic()
+        self.images[view] = msg
+
+    def _on_regs(self, msg):
+        self.results[round(stamp_to_seconds(msg.header.stamp), 6)] = (time.monotonic(), msg)
+
+    def _on_truth(self, msg):
+        self.truth = msg
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            values = {kv.key: kv.value for kv in s.values}
+            for key in ("translation_s", "frame_s"):
+                if key in values and "stamp" in values:
+                    self.stage_s[(key, round(float(values["stamp"]), 3))] = float(values[key])
+
+    def latencies(self):
+        """[{stamp, latency_s, translation_s, registration_s, overhead_s}] per stamp with a result."""
+        rows = []
+        for stamp, (t_out, _) in sorted(self.results.items()):
+            arrived = self.image_arrivals.get(stamp)
+            if not arrived:
+                continue
+            lat = t_out - max(arrived.values())
+            tr = self.stage_s.get(("translation_s", round(stamp, 3)), float("nan"))
+            rg = self.stage_s.get(("frame_s", round(stamp, 3)), float("nan"))
+            rows.append({"stamp": stamp, "latency_s": lat, "translation_s": tr, "registration_s": rg,
+                         "overhead_s": lat - tr - rg})
+        return rows
+
+    def truth_landmarks_mm(self):
+        """{label: (4, 3) mm} of the ground truth (empty without it)."""
+        if self.truth is None:
+            return {}
+        return {v.label: 1000.0 * np.array([[p.x, p.y, p.z] for p in v.landmarks]) for v in self.truth.vertebrae}
