@@ -162,3 +162,28 @@ def test_lifecycle_in_process(system, case):
     probe.patches_pub.publish(patch_array_msg(gt, 6.0, levels=("T9",)))
     assert spin_until(ex, lambda: probe.regs, 60.0)
     assert node.set_parameters([Parameter("metric", value="BOGUS")])[0].successful is False
+
+
+def test_parallel_workers_are_as_accurate(case):
+    """Two worker threads register the frame about as accurately as one (< 1 mm sequential, < 2 mm parallel:
+    not bit-identically, pycma draws from numpy's global random state, which concurrent runs share, so each
+    run's CMA-ES samples differ)."""
+    from xdrr_ros.nodes.frame_registrar import FrameRegistrar
+    from xdrr_ros.registration import RegistrationConfig
+
+    truth, initial, _, gt = case
+    jobs = {lv: ([p.view for p in gt[lv].values()], np.stack([p.image[1] for p in gt[lv].values()]), initial[lv].pose)
+            for lv in LEVELS}
+    results = []
+    for workers in (1, 2):
+        fr = FrameRegistrar(RegistrationConfig(restarts=0), workers)
+        fr.set_models(truth)
+        try:
+            results.append(fr.register_frame(jobs))
+        finally:
+            fr.close()
+    from xdrr_ros.evaluation.errors import landmark_rms
+
+    for res, bound in zip(results, (ACCURACY_MM, 2.0 * ACCURACY_MM)):
+        for lv in LEVELS:
+            assert landmark_rms(res[lv].landmarks_world, truth[lv].landmarks_world()) < bound, lv

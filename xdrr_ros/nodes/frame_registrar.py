@@ -4,7 +4,9 @@
 One :class:`~xdrr_ros.registration.VertebraRegistrar` per worker thread (a renderer is not thread-safe);
 with ``workers > 1`` the vertebrae of a frame are spread over a thread pool: the C rasteriser runs through
 ctypes, which releases the GIL, so threads render in parallel on the CPU backend. The GL backend (one
-context per process) always uses one worker. Models are added to each thread's registrar lazily.
+context per process) always uses one worker. Models are added to each thread's registrar lazily. With
+several workers the results are as accurate but not bit-reproducible run to run: pycma draws its samples
+from numpy's global random state, which concurrent registrations share (one worker is reproducible).
 """
 from __future__ import annotations
 
