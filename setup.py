@@ -32,6 +32,7 @@ NODES = {
     "initial_models_node": "xdrr_ros.nodes.initial_models_node",
     "translator_node": "xdrr_ros.nodes.translator_node",
     "registration_node": "xdrr_ros.nodes.registration_node",
+    "spine_model_node": "xdrr_ros.nodes.spine_model_node",
     "mcap_recorder": "xdrr_ros.nodes.mcap_recorder",
     "mcap_replay": "xdrr_ros.nodes.mcap_replay",
 }

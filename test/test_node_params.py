@@ -15,6 +15,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("module,cls,config", [
     ("xdrr_ros.nodes.registration_node", "RegistrationNode", "registration.yaml"),
     ("xdrr_ros.nodes.translator_node", "TranslatorNode", "translator.yaml"),
+    ("xdrr_ros.nodes.spine_model_node", "SpineModelNode", "spine_model.yaml"),
 ])
 def test_parameter_file_loads(module, cls, config):
     import importlib
@@ -30,7 +31,8 @@ def test_parameter_file_loads(module, cls, config):
         want = yaml.safe_load((ROOT / "config" / config).read_text())[node.get_name()]["ros__parameters"]
         for name, value in want.items():
             if name != "autostart":
-                assert node.get_parameter(name).value == pytest.approx(value), name
+                got = node.get_parameter(name).value
+                assert (list(got) == value) if isinstance(value, list) else got == pytest.approx(value), name
         for name in want:
             d = node.describe_parameters([name])[0]
             assert d.description, name

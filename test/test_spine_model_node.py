@@ -1,0 +1,155 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""spine_model_node in-process against a stand-in core (the spine model core, issue 10, is not on this
+branch): 3D centres and per-view picks (triangulated through the calibrations) -> initial models; a
+registration array -> SpineReconstruction + poses + markers; bad input -> ERROR; without the core,
+configure fails with an ERROR diagnostic."""
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Pose, PointStamped, PoseArray
+from node_case import LEVELS, small_case, spin_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo
+from xdrr_msgs.msg import SpineReconstruction, VertebraModelArray, VertebraRegistration, VertebraRegistrationArray
+
+from xdrr_ros.nodes.conversions import make_header, projection_to_camera_info, vertebra_to_msg
+from xdrr_ros.nodes.node_base import lifecycle_state
+from xdrr_ros.nodes.qos import latched_qos, result_qos, xray_qos
+from xdrr_ros.nodes.spine_model_node import SpineModelNode
+
+
+class FakeCore:
+    """Stand-in: models at the centres with identity orientation; DLT triangulation; regularisation = the
+    input with LOW_CONFIDENCE ones 'corrected'; fixed measures."""
+
+    def __init__(self):
+        truth, _, _ = small_case()
+        self.templates = truth
+
+    def initial_models(self, centres):
+        from xdrr_ros.anatomy.vertebra import VertebraModel
+
+        out = {}
+        for lv, c in centres.items():
+            pose = np.eye(4)
+            pose[:3, 3] = c
+            out[lv] = VertebraModel(lv, self.templates[lv].mesh, self.templates[lv].landmarks_local, pose)
+        return out
+
+    def centres_from_picks(self, views, picks):
+        out = {}
+        for lv, (a, b) in picks.items():
+            rows = []
+            for v, uv in zip(views, (a, b)):
+                rows += [uv[0] * v.p[2] - v.p[0], uv[1] * v.p[2] - v.p[1]]
+            x = np.linalg.svd(np.array(rows))[2][-1]
+            out[lv] = x[:3] / x[3]
+        return out
+
+    def regularise(self, models, quality):
+        return models, [k for k, (s, _) in quality.items() if s == 1]
+
+    def clinical(self, poses):
+        labels = list(poses)
+        return {"cobb_angles": [(0.5, labels[0], labels[-1], "coronal")], "kyphosis_t1_t12": float("nan"),
+                "kyphosis_t4_t12": float("nan"), "lordosis": float("nan"), "axial_rotation_labels": labels,
+                "axial_rotation": [0.0] * len(labels)}
+
+
+class Probe(Node):
+    def __init__(self, ctx):
+        super().__init__("spine_probe", context=ctx)
+        self.models, self.spine = [], []
+        self.create_subscription(VertebraModelArray, "xdrr/initial_models", self.models.append, latched_qos())
+        self.create_subscription(SpineReconstruction, "xdrr/spine", self.spine.append, result_qos())
+        self.centres = self.create_publisher(PoseArray, "xdrr/body_centres", result_qos())
+        self.picks = self.create_publisher(PointStamped, "xdrr/body_centres_2d", result_qos())
+        self.regs = self.create_publisher(VertebraRegistrationArray, "xdrr/registrations", result_qos())
+        self.infos = {v: self.create_publisher(CameraInfo, f"xray/{v}/camera_info", xray_qos()) for v in ("pa", "lat")}
+
+
+@pytest.fixture
+def system(rclpy_context, monkeypatch):
+    monkeypatch.setattr(SpineModelNode, "core_factory", FakeCore)
+    node = SpineModelNode(context=rclpy_context, parameter_overrides=[
+        Parameter("levels", value=list(LEVELS)), Parameter("marker_faces", value=200)])
+    probe = Probe(rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    assert lifecycle_state(node) == "active"
+    yield node, probe, ex
+    ex.shutdown()
+    node.destroy_node()
+    probe.destroy_node()
+
+
+def _centres(truth):
+    return {lv: truth[lv].pose[:3, 3] for lv in LEVELS}
+
+
+def test_centres_3d_and_picks_give_initial_models(system):
+    node, probe, ex = system
+    truth, _, views = small_case()
+    msg = PoseArray(header=make_header("xray_world"))
+    for lv in LEVELS:
+        p = Pose()
+        p.position.x, p.position.y, p.position.z = (truth[lv].pose[:3, 3] / 1000.0).tolist()
+        msg.poses.append(p)
+    probe.centres.publish(msg)
+    assert spin_until(ex, lambda: probe.models)
+    got = [[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.models[-1].vertebrae]
+    np.testing.assert_allclose(np.array(got) * 1000.0, [truth[lv].pose[:3, 3] for lv in LEVELS], atol=1e-6)
+    for v in ("pa", "lat"):
+        probe.infos[v].publish(projection_to_camera_info(views[v], make_header("xray_world")))
+    spin_until(ex, lambda: len(node._views) == 2, 5.0)
+    for v in ("pa", "lat"):
+        for lv in LEVELS:
+            u, w = views[v].project(truth[lv].pose[:3, 3])
+            probe.picks.publish(PointStamped(header=make_header(v), point=_point(u, w)))
+    assert spin_until(ex, lambda: len(probe.models) >= 2)
+    got = [[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.models[-1].vertebrae]
+    np.testing.assert_allclose(np.array(got) * 1000.0, [truth[lv].pose[:3, 3] for lv in LEVELS], atol=1e-3)
+
+
+def _point(u, v):
+    from geometry_msgs.msg import Point
+
+    return Point(x=float(u), y=float(v), z=0.0)
+
+
+def test_registrations_give_the_spine(system):
+    node, probe, ex = system
+    truth, _, _ = small_case()
+    arr = VertebraRegistrationArray(header=make_header("xray_world", 7.0))
+    for i, lv in enumerate(LEVELS):
+        r = VertebraRegistration(header=make_header("xray_world", 7.0), label=lv, status=1 if i == 1 else 0,
+                                 confidence=0.95)
+        r.fitted = r.initial = vertebra_to_msg(truth[lv], make_header("xray_world", 7.0))
+        arr.registrations.append(r)
+    probe.regs.publish(arr)
+    assert spin_until(ex, lambda: probe.spine)
+    spine = probe.spine[-1]
+    assert [v.label for v in spine.vertebrae] == list(LEVELS) and spine.header.stamp.sec == 7
+    assert spine.cobb_angles[0].angle == pytest.approx(0.5) and spine.cobb_angles[0].plane == "coronal"
+    assert node.diagnostics.stage_status("regularisation").message.endswith("1 corrected")
+    # bad input: wrong number of centres, a pick in an unknown frame
+    probe.centres.publish(PoseArray(header=make_header("xray_world"), poses=[Pose()]))
+    probe.picks.publish(PointStamped(header=make_header("odom")))
+    assert spin_until(ex, lambda: node.rejected >= 2)
+
+
+def test_configure_fails_without_the_spine_core(rclpy_context):
+    if importlib.util.find_spec("xdrr_ros.spine") is not None:
+        pytest.skip("the spine model core is installed")
+    node = SpineModelNode(context=rclpy_context)
+    try:
+        assert lifecycle_state(node) == "unconfigured"
+        assert "spine model core not available" in node.diagnostics.stage_status("lifecycle").message
+    finally:
+        node.destroy_node()
