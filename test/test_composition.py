@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_case import spin_until as _spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -25,15 +25,6 @@ class Listener(Node):
         self.diagnostics = []
         self.create_subscription(VertebraModelArray, TOPIC, self.models.append, latched_qos())
         self.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, diagnostics_qos())
-
-
-def _spin_until(executor, predicate, timeout=15.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
 
 
 @pytest.fixture

@@ -6,6 +6,50 @@ from __future__ import annotations
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from . import diagnostics as diag
+
+
+class ManagedNode(LifecycleNode):
+    """The managed nodes' shared behaviour: ``self.diagnostics`` (stages ``lifecycle`` and ``input``), the
+    count of rejected inputs, and the lifecycle transitions around the subclass's ``on_configure`` and
+    :meth:`close` (which releases what configure made)."""
+
+    def __init__(self, node_name: str, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
+
+    def _reject(self, reason: str, topic: str):
+        """Log a rejected input and report it as ERROR (stage ``input``) naming the topic."""
+        self.rejected += 1
+        self.get_logger().error(reason)
+        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Start publishing."""
+        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop publishing (inputs are still validated, not processed)."""
+        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Release what configure made."""
+        self.close()
+        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Release everything."""
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def close(self):
+        """Release publishers, subscriptions and workers (subclasses; idempotent)."""
 
 
 def declare(node, name, default, description, lo=None, hi=None, choices=None, read_only=False):

@@ -30,7 +30,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
 
@@ -39,7 +39,7 @@ from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, stamp_to_seconds
 from .inputs import InputError, model_array, patch_array
 from .model_library import SOURCES, MeshLibrary
-from .node_base import autostart, check_choices, declare, lifecycle_state, run_node
+from .node_base import ManagedNode, autostart, check_choices, declare, lifecycle_state, run_node
 from .qos import latched_qos, result_qos
 
 VIEWS = ("pa", "lat")
@@ -76,15 +76,13 @@ def _declare_parameters(node):
     declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
 
 
-class RegistrationNode(LifecycleNode):
+class RegistrationNode(ManagedNode):
     """Registers every vertebra of each DrrPatchArray; publishes results, poses, markers and TF."""
 
     def __init__(self, node_name: str = "registration_node", **kwargs):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
         self.add_on_set_parameters_callback(self._validate)
-        self.diagnostics = diag.DiagnosticsPublisher(self)
-        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
         self.models, self.last_results, self.last_output = None, {}, None
         self.frames_done = 0
         self._frames, self._job, self._pending, self._busy = None, None, None, False
@@ -137,27 +135,6 @@ class RegistrationNode(LifecycleNode):
                                                      "workers": self._frames.workers}, stage="lifecycle")
         return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state) -> TransitionCallbackReturn:
-        """Start registering."""
-        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
-        return super().on_activate(state)
-
-    def on_deactivate(self, state) -> TransitionCallbackReturn:
-        """Stop registering new frames (a frame under way finishes; its results are not published)."""
-        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
-        return super().on_deactivate(state)
-
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
-        """Release the registrar, threads, publishers and subscriptions."""
-        self.close()
-        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        """Release everything."""
-        self.close()
-        return TransitionCallbackReturn.SUCCESS
-
     def close(self):
         """Wait for the frame under way, stop the threads, destroy publishers and subscriptions."""
         if self._job is not None:
@@ -178,11 +155,6 @@ class RegistrationNode(LifecycleNode):
             return not self._busy and self._pending is None
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _reject(self, reason: str, topic: str):
-        self.rejected += 1
-        self.get_logger().error(reason)
-        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
-
     def _on_models(self, msg):
         try:
             models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PointStamped, PoseArray
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 from sensor_msgs.msg import CameraInfo
 from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import CobbAngle, SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
@@ -43,7 +43,7 @@ from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, msg_to_vertebra, vertebrae_to_array_msg
 from .inputs import InputError, xray_view
 from .model_library import MeshLibrary
-from .node_base import autostart, declare, lifecycle_state, run_node
+from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
 from .qos import latched_qos, result_qos, xray_qos
 
 DEFAULT_LEVELS = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2"]
@@ -86,7 +86,7 @@ class SpineCore:
         return clinical_measures(poses).message_fields()
 
 
-class SpineModelNode(LifecycleNode):
+class SpineModelNode(ManagedNode):
     """Initial models from body centres; the regularised spine and its measures from registrations."""
 
     core_factory = SpineCore  # a seam: tests and other cores replace it
@@ -97,8 +97,7 @@ class SpineModelNode(LifecycleNode):
         declare(self, "frame_id", DEFAULT_FRAME_ID, "world frame of centres, models and results")
         declare(self, "levels", DEFAULT_LEVELS, "labels of the body centres, cranial -> caudal, in input order")
         declare(self, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
-        self.diagnostics = diag.DiagnosticsPublisher(self)
-        self.rejected, self.core, self.last_spine = 0, None, None
+        self.core, self.last_spine = None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
         self._library = MeshLibrary("phantom_ct")
         autostart(self)
@@ -132,19 +131,13 @@ class SpineModelNode(LifecycleNode):
                              stage="lifecycle")
         return TransitionCallbackReturn.SUCCESS
 
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
+    def close(self):
         """Drop the core, publishers and subscriptions."""
         for s in self._subs:
             self.destroy_subscription(s)
         for p in self._pubs.values():
             self.destroy_lifecycle_publisher(p)
         self._subs, self._pubs, self.core = [], {}, None
-        return TransitionCallbackReturn.SUCCESS
-
-    def _reject(self, reason, topic):
-        self.rejected += 1
-        self.get_logger().error(reason)
-        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
 
     # --- initialisation -------------------------------------------------------------------------------------
     def _on_info(self, view, msg):

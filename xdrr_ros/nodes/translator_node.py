@@ -23,7 +23,7 @@ import sys
 import time
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.lifecycle import TransitionCallbackReturn
 from sensor_msgs.msg import CameraInfo, Image
 from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray
 
@@ -31,7 +31,7 @@ from . import diagnostics as diag
 from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
 from .inputs import InputError, check_image_matches_view, model_array, xray_image, xray_view
 from .model_library import SOURCES, MeshLibrary
-from .node_base import autostart, check_choices, declare, run_node
+from .node_base import ManagedNode, autostart, check_choices, declare, run_node
 from .qos import latched_qos, result_qos, xray_qos
 from .sync import StampSynchroniser
 
@@ -42,7 +42,7 @@ PATCHES_TOPIC = "xdrr/drr_patches"
 CHOICES = {"mesh_source": SOURCES, "image_reliability": ("reliable", "best_effort")}
 
 
-class TranslatorNode(LifecycleNode):
+class TranslatorNode(ManagedNode):
     """Pairs the X-rays, translates every vertebra's patch, publishes ``DrrPatchArray``."""
 
     def __init__(self, node_name: str = "translator_node", **kwargs):
@@ -63,8 +63,6 @@ class TranslatorNode(LifecycleNode):
                 choices=CHOICES["image_reliability"])
         declare(self, "threads", 0, "torch threads (0 = torch's default)", 0, 64)
         self.add_on_set_parameters_callback(self._validate)
-        self.diagnostics = diag.DiagnosticsPublisher(self)
-        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
         self.translator = None
         self.models = None
         self.last_patches = None
@@ -111,28 +109,8 @@ class TranslatorNode(LifecycleNode):
         self._subs.append(self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models,
                                                    latched_qos()))
 
-    def on_activate(self, state) -> TransitionCallbackReturn:
-        """Start publishing."""
-        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
-        return super().on_activate(state)
-
-    def on_deactivate(self, state) -> TransitionCallbackReturn:
-        """Stop publishing (inputs are still validated but not translated)."""
-        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
-        return super().on_deactivate(state)
-
-    def on_cleanup(self, state) -> TransitionCallbackReturn:
+    def close(self):
         """Drop the weights, subscriptions and publisher."""
-        self._teardown()
-        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        """Release everything."""
-        self._teardown()
-        return TransitionCallbackReturn.SUCCESS
-
-    def _teardown(self):
         for s in self._subs:
             self.destroy_subscription(s)
         self._subs = []
@@ -145,11 +123,6 @@ class TranslatorNode(LifecycleNode):
         return self._state_machine.current_state[1] == "active"
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _reject(self, reason: str, topic: str):
-        self.rejected += 1
-        self.get_logger().error(reason)
-        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
-
     def _on_models(self, msg):
         try:
             models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))
