@@ -16,16 +16,48 @@ class ManagedNode(LifecycleNode):
     count of rejected inputs, and the lifecycle transitions around the subclass's ``on_configure`` and
     :meth:`close` (which releases what configure made)."""
 
+    choices: dict = {}  # string parameter -> allowed values (checked on every set)
+
     def __init__(self, node_name: str, **kwargs):
         super().__init__(node_name, **kwargs)
         self.diagnostics = diag.DiagnosticsPublisher(self)
         self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
+        self.add_on_set_parameters_callback(self._validate_choices)
+
+    def _validate_choices(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        reason = check_choices(params, self.choices)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _p(self, name):
+        return self.get_parameter(name).value
 
     def _reject(self, reason: str, topic: str):
         """Log a rejected input and report it as ERROR (stage ``input``) naming the topic."""
         self.rejected += 1
         self.get_logger().error(reason)
         self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
+
+    def _on_models(self, msg, topic="xdrr/initial_models"):
+        """Take a VertebraModelArray (meshes from ``self._library``): the valid vertebrae become
+        ``self.models``; a rejected array keeps the previous models; each reject is an ERROR."""
+        from .inputs import InputError, model_array
+
+        try:
+            models, rejected = model_array(msg, topic, self._library, self._p("frame_id"))
+        except InputError as e:
+            return self._reject(f"{e}; keeping the previous models", e.topic)
+        self.models = models
+        self._models_changed(models)
+        for reason in rejected:
+            self._reject(reason, topic)
+        if not rejected:
+            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": topic}, stage="input")
+        return None
+
+    def _models_changed(self, models):
+        """Hook: new models were taken."""
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Start publishing."""

@@ -29,7 +29,6 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import TransitionCallbackReturn
 from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
@@ -37,9 +36,9 @@ from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistratio
 from . import diagnostics as diag
 from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, stamp_to_seconds
-from .inputs import InputError, model_array, patch_array
+from .inputs import InputError, patch_array
 from .model_library import SOURCES, MeshLibrary
-from .node_base import ManagedNode, autostart, check_choices, declare, lifecycle_state, run_node
+from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
 from .qos import latched_qos, result_qos
 
 VIEWS = ("pa", "lat")
@@ -79,23 +78,17 @@ def _declare_parameters(node):
 class RegistrationNode(ManagedNode):
     """Registers every vertebra of each DrrPatchArray; publishes results, poses, markers and TF."""
 
+    choices = CHOICES
+
     def __init__(self, node_name: str = "registration_node", **kwargs):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
-        self.add_on_set_parameters_callback(self._validate)
         self.models, self.last_results, self.last_output = None, {}, None
         self.frames_done = 0
         self._frames, self._job, self._pending, self._busy = None, None, None, False
         self._lock = threading.Lock()
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
         autostart(self)
-
-    def _validate(self, params):
-        reason = check_choices(params, CHOICES)
-        return SetParametersResult(successful=reason is None, reason=reason or "")
-
-    def _p(self, name):
-        return self.get_parameter(name).value
 
     def _config(self):
         from ..registration import RegistrationConfig
@@ -155,18 +148,8 @@ class RegistrationNode(ManagedNode):
             return not self._busy and self._pending is None
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _on_models(self, msg):
-        try:
-            models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))
-        except InputError as e:
-            return self._reject(f"{e}; keeping the previous models", e.topic)
-        self.models = models
+    def _models_changed(self, models):
         self._frames.set_models(models)
-        for reason in rejected:
-            self._reject(reason, MODELS_TOPIC)
-        if not rejected:
-            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": MODELS_TOPIC}, stage="input")
-        return None
 
     def _on_patches(self, msg):
         if lifecycle_state(self) != "active" or self._job is None:

@@ -102,9 +102,6 @@ class SpineModelNode(ManagedNode):
         self._library = MeshLibrary("phantom_ct")
         autostart(self)
 
-    def _p(self, name):
-        return self.get_parameter(name).value
-
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Build the spine core (template statistics), publishers and subscriptions."""
         t0 = time.perf_counter()

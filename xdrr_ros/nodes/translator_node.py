@@ -22,16 +22,15 @@ from __future__ import annotations
 import sys
 import time
 
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import TransitionCallbackReturn
 from sensor_msgs.msg import CameraInfo, Image
 from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray
 
 from . import diagnostics as diag
 from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
-from .inputs import InputError, check_image_matches_view, model_array, xray_image, xray_view
+from .inputs import InputError, check_image_matches_view, xray_image, xray_view
 from .model_library import SOURCES, MeshLibrary
-from .node_base import ManagedNode, autostart, check_choices, declare, run_node
+from .node_base import ManagedNode, autostart, declare, run_node
 from .qos import latched_qos, result_qos, xray_qos
 from .sync import StampSynchroniser
 
@@ -44,6 +43,8 @@ CHOICES = {"mesh_source": SOURCES, "image_reliability": ("reliable", "best_effor
 
 class TranslatorNode(ManagedNode):
     """Pairs the X-rays, translates every vertebra's patch, publishes ``DrrPatchArray``."""
+
+    choices = CHOICES
 
     def __init__(self, node_name: str = "translator_node", **kwargs):
         super().__init__(node_name, **kwargs)
@@ -62,20 +63,12 @@ class TranslatorNode(ManagedNode):
         declare(self, "image_reliability", "reliable", "QoS reliability of the X-ray subscriptions",
                 choices=CHOICES["image_reliability"])
         declare(self, "threads", 0, "torch threads (0 = torch's default)", 0, 64)
-        self.add_on_set_parameters_callback(self._validate)
         self.translator = None
         self.models = None
         self.last_patches = None
         self.processed = 0
         self._subs, self._pub, self._sync, self._library = [], None, None, None
         autostart(self)
-
-    def _validate(self, params):
-        reason = check_choices(params, CHOICES)
-        return SetParametersResult(successful=reason is None, reason=reason or "")
-
-    def _p(self, name):
-        return self.get_parameter(name).value
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
@@ -123,17 +116,6 @@ class TranslatorNode(ManagedNode):
         return self._state_machine.current_state[1] == "active"
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _on_models(self, msg):
-        try:
-            models, rejected = model_array(msg, MODELS_TOPIC, self._library, self._p("frame_id"))
-        except InputError as e:
-            return self._reject(f"{e}; keeping the previous models", e.topic)
-        self.models = models
-        for reason in rejected:
-            self._reject(reason, MODELS_TOPIC)
-        if not rejected:
-            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": MODELS_TOPIC}, stage="input")
-
     def _on_xray(self, key, msg):
         topic = self.resolve_topic_name(INPUT_TOPICS[key])
         try:
