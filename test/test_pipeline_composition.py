@@ -147,3 +147,18 @@ def test_session_command_on_a_small_bag(tmp_path, tiny_weights, capsys):  # noqa
     topics = {t for t, *_ in read_with_rosbags(tmp_path / "run" / "bag")}
     assert {"/xray/pa/image", "/xdrr/drr_patches", "/xdrr/registrations", "/xdrr/vertebra_poses",
             "/xdrr/vertebra_markers", "/xdrr/initial_models"} <= topics
+
+
+def test_session_as_separate_processes(tmp_path, tiny_weights, capsys):  # noqa: F811
+    """``xdrr session --processes``: the translator and registration nodes as their own processes."""
+    import json
+
+    from xdrr_ros.cli import main
+
+    write_session(tmp_path / "bag", 256)
+    rc = main(["session", "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "run"), "--processes",
+               "--weights-dir", str(tiny_weights), "--timeout", "60"])
+    out = capsys.readouterr().out
+    assert rc == 0, out + (tmp_path / "run" / "registration_node.log").read_text()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert [r["level"] for r in summary["pairs"][0]["rows"]] == list(LEVELS)

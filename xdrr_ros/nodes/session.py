@@ -7,7 +7,8 @@ Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay``
 per-vertebra table (landmark RMS against the recorded ground truth, status, confidence, seconds) for each
 X-ray pair, the latency from a pair's arrival to its registrations' publication with the core stage times
 and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``) and
-``summary.json``. The spine model node (issue 10) is not part of it yet.
+``summary.json``. ``--processes`` runs the two nodes as separate processes instead. The spine model node
+(issue 10) is not part of it yet.
 """
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ def add_arguments(parser):
     parser.add_argument("--weights-dir", default="", help="translator weights ('' = shipped)")
     parser.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+    parser.add_argument("--processes", action="store_true",
+                        help="run translator_node and registration_node as separate processes")
 
 
 def _pairs_in(bag):
@@ -49,16 +52,47 @@ def _make_nodes(args, out):
     from .translator_node import TranslatorNode
 
     mesh = Parameter("mesh_source", value="phantom_ct")
-    return {
-        "recorder": McapRecorder(parameter_overrides=[Parameter("output", value=str(out / "bag")),
-                                                      Parameter("discovery_period", value=0.2)]),
-        "translator": TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir", value=args.weights_dir)]),
-        "registration": RegistrationNode(parameter_overrides=[mesh]),
-        "monitor": SessionMonitor(),
-        "replay": McapReplay(parameter_overrides=[Parameter("bag", value=str(args.bag)),
-                                                  Parameter("rate", value=float(args.rate)),
-                                                  Parameter("delay", value=2.0)]),
-    }
+    nodes = {"recorder": McapRecorder(parameter_overrides=[Parameter("output", value=str(out / "bag")),
+                                                           Parameter("discovery_period", value=0.2)]),
+             "monitor": SessionMonitor()}
+    if not args.processes:
+        nodes["translator"] = TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir",
+                                                                                  value=args.weights_dir)])
+        nodes["registration"] = RegistrationNode(parameter_overrides=[mesh])
+    nodes["replay"] = McapReplay(parameter_overrides=[Parameter("bag", value=str(args.bag)),
+                                                      Parameter("rate", value=float(args.rate)),
+                                                      Parameter("delay", value=5.0 if args.processes else 2.0)])
+    return nodes
+
+
+def _start_processes(args, out):
+    """translator_node and registration_node as child processes of this interpreter (logs in ``out``)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # the child bootstraps its own library paths
+    procs = []
+    for module, extra in (("translator_node", [f"weights_dir:={args.weights_dir}"]), ("registration_node", [])):
+        params = sum((["-p", p] for p in ["mesh_source:=phantom_ct", *extra]), [])
+        log = open(out / f"{module}.log", "w")
+        procs.append(subprocess.Popen([sys.executable, "-m", f"xdrr_ros.nodes.{module}", "--ros-args", *params],
+                                      env=env, stdout=log, stderr=subprocess.STDOUT))
+    return procs
+
+
+def _stop_processes(procs):
+    import signal
+    import subprocess
+
+    for p in procs:
+        p.send_signal(signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(15)
+        except subprocess.TimeoutExpired:
+            p.kill()
 
 
 def _spin(nodes, pairs, timeout):
@@ -71,15 +105,16 @@ def _spin(nodes, pairs, timeout):
     try:
         while time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
-            if (nodes["replay"].finished.is_set() and nodes["registration"].idle()
-                    and len(nodes["monitor"].results) >= pairs):
+            idle = nodes["registration"].idle() if "registration" in nodes else True
+            if nodes["replay"].finished.is_set() and idle and len(nodes["monitor"].results) >= pairs:
                 break
         end = time.monotonic() + 1.0           # let the last results reach the recorder
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
     finally:
         for key in ("replay", "registration", "recorder"):
-            nodes[key].close()
+            if key in nodes:
+                nodes[key].close()
         ex.shutdown()
 
 
@@ -145,14 +180,17 @@ def run(args):
     pairs = _pairs_in(args.bag)
     t0 = time.perf_counter()
     rclpy.init()
+    procs = _start_processes(args, out) if args.processes else []
     try:
         nodes = _make_nodes(args, out)
         _spin(nodes, pairs, args.timeout)
+        _stop_processes(procs)
         monitor = nodes["monitor"]
         summary = _report(out, monitor, nodes["recorder"].bag, time.perf_counter() - t0)
         for n in nodes.values():
             n.destroy_node()
     finally:
+        _stop_processes([p for p in procs if p.poll() is None])
         rclpy.try_shutdown()
     return 0 if summary["pairs_registered"] == pairs else 1
 
