@@ -1,17 +1,21 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-# make setup | demo | test | bench       (everything runs in .venv through tools/venv_exec.sh)
+# make setup | demo | session | test | bench       (everything runs in .venv through tools/venv_exec.sh)
 SHELL := /bin/bash
 RUN := tools/venv_exec.sh
 PYTEST_ARGS ?=
 BENCHES := $(sort $(wildcard bench/*.py))
 
-.PHONY: setup demo test bench
+.PHONY: setup demo session test bench
 
 setup:
 	bash tools/setup_env.sh
 
 demo: setup
 	$(RUN) xdrr demo
+
+# the main job through the ROS nodes: replay bags/phantom_seed7 -> translator -> registration, record to runs/
+session: setup
+	$(RUN) xdrr session
 
 # DDS isolation: localhost discovery here; test/conftest.py also gives each run its own ROS_DOMAIN_ID.
 # Any failure fails the target, and so does collecting no tests (pytest exit code 5).
