@@ -153,3 +153,46 @@ def test_configure_fails_without_the_spine_core(rclpy_context):
         assert "spine model core not available" in node.diagnostics.stage_status("lifecycle").message
     finally:
         node.destroy_node()
+
+
+def test_real_spine_core_when_installed(rclpy_context):
+    """With the spine model core (issue 10) installed: centres -> initial models near them; registrations at
+    the truth -> a spine whose vertebrae stay within 1 mm of the truth and finite clinical measures."""
+    if importlib.util.find_spec("xdrr_ros.spine") is None:
+        pytest.skip("the spine model core (xdrr_ros.spine) is not installed")
+    from xdrr_ros.phantom.models import ct_vertebra_models
+
+    truth = ct_vertebra_models()
+    levels = list(truth)
+    node = SpineModelNode(context=rclpy_context, parameter_overrides=[Parameter("levels", value=levels),
+                                                                      Parameter("marker_faces", value=100)])
+    probe = Probe(rclpy_context)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        assert lifecycle_state(node) == "active", node.diagnostics.stage_status("lifecycle").message
+        msg = PoseArray(header=make_header("xray_world"))
+        for lv in levels:
+            p = Pose()
+            p.position.x, p.position.y, p.position.z = (truth[lv].pose[:3, 3] / 1000.0).tolist()
+            msg.poses.append(p)
+        probe.centres.publish(msg)
+        assert spin_until(ex, lambda: probe.models, 30.0)
+        got = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.models[-1].vertebrae])
+        assert np.abs(got * 1000.0 - [truth[lv].pose[:3, 3] for lv in levels]).max() < 5.0
+        arr = VertebraRegistrationArray(header=make_header("xray_world", 8.0))
+        for lv in levels:
+            r = VertebraRegistration(header=make_header("xray_world", 8.0), label=lv, status=0, confidence=0.98)
+            r.fitted = r.initial = vertebra_to_msg(truth[lv], make_header("xray_world", 8.0))
+            arr.registrations.append(r)
+        probe.regs.publish(arr)
+        assert spin_until(ex, lambda: probe.spine, 60.0)
+        spine = probe.spine[-1]
+        pos = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in spine.vertebrae])
+        assert np.abs(pos * 1000.0 - [truth[lv].pose[:3, 3] for lv in levels]).max() < 1.0
+        assert np.isfinite(spine.kyphosis_t4_t12) and len(spine.axial_rotation) == len(levels)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()

@@ -7,8 +7,9 @@ Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay``
 per-vertebra table (landmark RMS against the recorded ground truth, status, confidence, seconds) for each
 X-ray pair, the latency from a pair's arrival to its registrations' publication with the core stage times
 and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``) and
-``summary.json``. ``--processes`` runs the two nodes as separate processes instead. The spine model node
-(issue 10) is not part of it yet.
+``summary.json``. ``--processes`` runs the two nodes as separate processes instead. When the spine model
+core (issue 10, ``xdrr_ros.spine``) is installed, ``spine_model_node`` joins (in-process) and its
+clinical measures and latency are printed too.
 """
 from __future__ import annotations
 
@@ -59,6 +60,12 @@ def _make_nodes(args, out):
         nodes["translator"] = TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir",
                                                                                   value=args.weights_dir)])
         nodes["registration"] = RegistrationNode(parameter_overrides=[mesh])
+    import importlib.util
+
+    if importlib.util.find_spec("xdrr_ros.spine") is not None:  # the spine model core (issue 10) is installed
+        from .spine_model_node import SpineModelNode
+
+        nodes["spine"] = SpineModelNode()
     nodes["replay"] = McapReplay(parameter_overrides=[Parameter("bag", value=str(args.bag)),
                                                       Parameter("rate", value=float(args.rate)),
                                                       Parameter("delay", value=5.0 if args.processes else 2.0)])
@@ -106,7 +113,8 @@ def _spin(nodes, pairs, timeout):
         while time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
             idle = nodes["registration"].idle() if "registration" in nodes else True
-            if nodes["replay"].finished.is_set() and idle and len(nodes["monitor"].results) >= pairs:
+            spines = len(nodes["monitor"].spines) >= pairs if "spine" in nodes else True
+            if nodes["replay"].finished.is_set() and idle and spines and len(nodes["monitor"].results) >= pairs:
                 break
         end = time.monotonic() + 1.0           # let the last results reach the recorder
         while time.monotonic() < end:
@@ -206,9 +214,18 @@ def _report(out, monitor, bag, wall_s):
     for r in lat:
         print(f"pair {r['stamp']:.3f} s: latency {r['latency_s']:.2f} s from the X-ray pair's arrival to the "
               f"registrations (translation {r['translation_s']:.2f} s + registration {r['registration_s']:.2f} s "
-              f"core; node overhead {r['overhead_s']:.3f} s)")
+              f"core; node overhead and queueing {r['overhead_s']:.3f} s)"
+              + (f"; {r['spine_latency_s']:.2f} s to the spine" if "spine_latency_s" in r else ""))
+    for stamp, (_, spine) in sorted(monitor.spines.items()):
+        cobb = ", ".join(f"{np.degrees(c.angle):.1f} deg {c.superior_end_vertebra}-{c.inferior_end_vertebra} "
+                         f"({c.plane})" for c in spine.cobb_angles) or "none"
+        print(f"spine {stamp:.3f} s: Cobb {cobb}; kyphosis T4-T12 {np.degrees(spine.kyphosis_t4_t12):.1f} deg")
     pictures = _pictures(out, monitor, monitor.results[max(monitor.results)][1]) if monitor.results else []
-    summary = {"pairs_registered": len(pairs), "pairs": pairs, "latency": lat, "wall_s": wall_s,
+    spines = [{"stamp": st, "cobb_deg": [[float(np.degrees(c.angle)), c.superior_end_vertebra,
+                                          c.inferior_end_vertebra, c.plane] for c in sp.cobb_angles],
+               "kyphosis_t4_t12_deg": float(np.degrees(sp.kyphosis_t4_t12)),
+               "lordosis_deg": float(np.degrees(sp.lordosis))} for st, (_, sp) in sorted(monitor.spines.items())]
+    summary = {"pairs_registered": len(pairs), "pairs": pairs, "latency": lat, "spines": spines, "wall_s": wall_s,
                "recording": str(bag.path), "recorded_messages": bag.message_count, "pictures": pictures}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(f"recorded {bag.message_count} messages to {bag.path}; wrote {out}/summary.json "

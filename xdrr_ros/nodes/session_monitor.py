@@ -3,8 +3,8 @@
 collects what the report needs.
 
 - X-ray arrivals: the time (steady clock) the last of the four messages of each stamp arrived;
-- registrations (``xdrr/registrations``), with their arrival time: latency = registrations' arrival - the
-  pair's arrival, per stamp;
+- registrations (``xdrr/registrations``) and spines (``xdrr/spine``), with their arrival times: latency =
+  arrival - the pair's arrival, per stamp;
 - ground truth (``xdrr/ground_truth``, latched, optional) for the errors;
 - stage timings from ``/diagnostics`` (``translation_s`` of translator_node, ``frame_s`` of
   registration_node) per stamp: node overhead = latency - (translation + registration core time).
@@ -17,7 +17,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
-from xdrr_msgs.msg import VertebraModelArray, VertebraRegistrationArray
+from xdrr_msgs.msg import SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
 
 from .conversions import stamp_to_seconds
 from .qos import diagnostics_qos, latched_qos, result_qos, xray_qos
@@ -39,6 +39,9 @@ class SessionMonitor(Node):
             self.create_subscription(CameraInfo, f"xray/{v}/camera_info",
                                      lambda m, v=v: self.camera_infos.__setitem__(v, m), xray_qos())
         self.create_subscription(VertebraRegistrationArray, "xdrr/registrations", self._on_regs, result_qos())
+        self.spines = {}           # stamp -> (steady time, SpineReconstruction)
+        self.create_subscription(SpineReconstruction, "xdrr/spine", lambda m: self.spines.__setitem__(
+            round(stamp_to_seconds(m.header.stamp), 6), (time.monotonic(), m)), result_qos())
         self.create_subscription(VertebraModelArray, "xdrr/ground_truth", self._on_truth, latched_qos())
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, diagnostics_qos())
 
@@ -69,8 +72,11 @@ class SessionMonitor(Node):
             lat = t_out - max(arrived.values())
             tr = self.stage_s.get(("translation_s", round(stamp, 3)), float("nan"))
             rg = self.stage_s.get(("frame_s", round(stamp, 3)), float("nan"))
-            rows.append({"stamp": stamp, "latency_s": lat, "translation_s": tr, "registration_s": rg,
-                         "overhead_s": lat - tr - rg})
+            row = {"stamp": stamp, "latency_s": lat, "translation_s": tr, "registration_s": rg,
+                   "overhead_s": lat - tr - rg}
+            if stamp in self.spines:
+                row["spine_latency_s"] = self.spines[stamp][0] - max(arrived.values())
+            rows.append(row)
         return rows
 
     def truth_landmarks_mm(self):
