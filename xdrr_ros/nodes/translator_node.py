@@ -136,6 +136,17 @@ class TranslatorNode(ManagedNode):
         return None
 
     # --- work -----------------------------------------------------------------------------------------------
+    def _translate(self, images, views, header):
+        out = []
+        for v in VIEWS:
+            patches = self.translator.translate(images[v], v, views[v], self.models, bool(self._p("bone_bright")),
+                                                int(self._p("uncertainty_passes")))
+            for label in self.models:
+                p = patches[label]
+                out.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
+                    header.frame_id, header.stamp), p.uncertainty))
+        return out
+
     def _process(self, matched):
         if not self._active():
             return
@@ -152,13 +163,11 @@ class TranslatorNode(ManagedNode):
         t0 = time.perf_counter()
         header = make_header(self._p("frame_id"), matched[("pa", "image")][1][0].stamp)
         out = DrrPatchArray(header=header)
-        for v in VIEWS:
-            patches = self.translator.translate(images[v], v, views[v], self.models, bool(self._p("bone_bright")),
-                                                int(self._p("uncertainty_passes")))
-            for label in self.models:
-                p = patches[label]
-                out.patches.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
-                    header.frame_id, header.stamp), p.uncertainty))
+        try:
+            out.patches = self._translate(images, views, header)
+        except Exception as e:  # noqa: BLE001 - a model that does not project, a network error: no crash
+            return self._reject(f"translation of the set stamped {stamp_to_seconds(header.stamp):.3f} s failed: "
+                                f"{e!r}", INPUT_TOPICS[("pa", "image")])
         out.patches.sort(key=lambda m: (_order(m.label), VIEWS.index(m.view_name)))
         secs = time.perf_counter() - t0
         self._pub.publish(out)
