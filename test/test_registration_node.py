@@ -187,3 +187,29 @@ def test_parallel_workers_are_as_accurate(case):
     for res, bound in zip(results, (ACCURACY_MM, 2.0 * ACCURACY_MM)):
         for lv in LEVELS:
             assert landmark_rms(res[lv].landmarks_world, truth[lv].landmarks_world()) < bound, lv
+
+
+def test_services_answer_while_registering(system, case):
+    """Registration runs in a worker thread: the parameter and lifecycle services answer meanwhile."""
+    import time
+
+    from lifecycle_msgs.srv import GetState
+    from rcl_interfaces.srv import GetParameters
+
+    node, probe, ex = system
+    _, _, _, gt = case
+    params = probe.create_client(GetParameters, "/registration_node/get_parameters")
+    state = probe.create_client(GetState, "/registration_node/get_state")
+    assert spin_until(ex, lambda: params.service_is_ready() and state.service_is_ready())
+    probe.patches_pub.publish(patch_array_msg(gt, 20.0))
+    assert spin_until(ex, lambda: not node.idle())
+    t0 = time.monotonic()
+    f1 = params.call_async(GetParameters.Request(names=["metric"]))
+    f2 = state.call_async(GetState.Request())
+    assert spin_until(ex, lambda: f1.done() and f2.done(), 5.0)
+    answered = time.monotonic() - t0
+    busy = not node.idle()
+    assert f1.result().values[0].string_value == "NCC" and f2.result().current_state.label == "active"
+    assert busy, "the frame finished before the services answered: the test proves nothing"
+    assert answered < 1.0
+    assert spin_until(ex, lambda: probe.regs, 60.0)
