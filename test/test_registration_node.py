@@ -213,3 +213,12 @@ def test_services_answer_while_registering(system, case):
     assert busy, "the frame finished before the services answered: the test proves nothing"
     assert answered < 1.0
     assert spin_until(ex, lambda: probe.regs, 60.0)
+
+
+def test_parameter_change_applies_to_the_next_pair(system, case):
+    node, probe, ex = system
+    _, _, _, gt = case
+    assert node.set_parameters([Parameter("max_evaluations", value=30)])[0].successful
+    probe.patches_pub.publish(patch_array_msg(gt, 30.0, levels=("T9",)))
+    assert spin_until(ex, lambda: probe.regs, 60.0)
+    assert probe.regs[-1].registrations[0].evaluations <= 30 + 10   # capped (one population may overshoot)

@@ -207,7 +207,9 @@ class RegistrationNode(ManagedNode):
             pose, is_warm = self._start_pose(label, stamp)
             warm += [label] if is_warm else []
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
-        results = self._frames.register_frame(jobs)
+        # the current parameters apply to every frame (changed ones take effect at the next pair)
+        overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
+        results = self._frames.register_frame(jobs, **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)
