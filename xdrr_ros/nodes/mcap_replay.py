@@ -7,7 +7,9 @@ bytes are published as they are. Messages go out in ``log_time`` order, paced by
 bag time ``t`` is published at ``(t - start - start_offset) / rate`` after the start (``rate`` 2 = twice as
 fast); ``loop`` starts again at the end. ``/clock`` (``rosgraph_msgs/Clock``) carries the bag time, at every
 message and every ``clock_period`` seconds, for ``use_sim_time`` consumers. Publishing runs in its own
-thread, so the node stays responsive; ``delay`` waits before the first message (subscribers to match).
+thread, so the node stays responsive; ``wait_for_subscribers`` (up to that many seconds, until every topic
+has a subscriber: processes started elsewhere take seconds to discover the replay) and then ``delay`` pass
+before the first message.
 
     mcap_replay --ros-args -p bag:=bags/phantom_seed7 -p rate:=1.0
     xdrr replay bags/phantom_seed7 --rate 2 --loop
@@ -62,7 +64,9 @@ class McapReplay(Node):
         declare(self, "rate", 1.0, "playback speed factor", 0.01, 1000.0)
         declare(self, "loop", False, "start again at the end")
         declare(self, "start_offset", 0.0, "skip this many seconds of the bag", 0.0, 1e9)
-        declare(self, "delay", 0.5, "seconds to wait before the first message (subscribers to match)", 0.0, 60.0)
+        declare(self, "delay", 1.0, "seconds to wait before the first message (subscribers to match)", 0.0, 60.0)
+        declare(self, "wait_for_subscribers", 0.0, "before the delay, wait up to this many seconds until every "
+                "replayed topic has a subscriber (0 = do not wait)", 0.0, 600.0)
         declare(self, "clock", True, "publish the bag time on /clock")
         declare(self, "clock_period", 0.05, "seconds between /clock messages", 0.001, 10.0)
         declare(self, "topics", [""], "topics to replay (empty = all)")
@@ -99,6 +103,10 @@ class McapReplay(Node):
             self._clock_pub.publish(msg)
 
     def _play(self):
+        deadline = time.monotonic() + float(self.get_parameter("wait_for_subscribers").value)
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in self._pubs.values()):
+            if self._stop.wait(0.05):
+                return
         if self._stop.wait(float(self.get_parameter("delay").value)):
             return
         while not self._stop.is_set():
@@ -143,6 +151,10 @@ def add_arguments(parser):
     parser.add_argument("--loop", action="store_true", help="start again at the end")
     parser.add_argument("--start-offset", type=float, default=0.0, help="skip this many seconds")
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    parser.add_argument("--delay", type=float, default=1.0, help="seconds to wait before the first message")
+    parser.add_argument("--wait-for-subscribers", type=float, default=10.0,
+                        help="first wait up to this many seconds until every topic has a subscriber (other "
+                             "processes take a few seconds to discover the replay; 0 = do not wait)")
 
 
 def run(args):
@@ -155,7 +167,8 @@ def run(args):
     node = McapReplay(parameter_overrides=[
         Parameter("bag", value=str(args.bag)), Parameter("rate", value=float(args.rate)),
         Parameter("loop", value=bool(args.loop)), Parameter("start_offset", value=float(args.start_offset)),
-        Parameter("clock", value=not args.no_clock)])
+        Parameter("clock", value=not args.no_clock), Parameter("delay", value=float(args.delay)),
+        Parameter("wait_for_subscribers", value=float(args.wait_for_subscribers))])
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
