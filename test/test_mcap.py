@@ -173,3 +173,28 @@ def test_replay_timing_qos_and_clock(rclpy_context, timed_bag, rate, offset, exp
     gaps = np.diff([t for t, _ in arrivals])
     assert abs(np.median(gaps) - 0.1 / rate) < 0.3 * 0.1 / rate, gaps
     assert clocks and 5.0 <= min(clocks) and max(clocks) <= 5.9 + 1e-6
+
+
+def test_bundled_bag_replayed_and_rerecorded_across_processes(tmp_path):
+    """``xdrr replay bags/phantom_seed7`` in one process, ``xdrr record`` in another: every message of the
+    bundled bag is re-recorded with its type, and the copy reads back like the original."""
+    out = tmp_path / "copy"
+    env = child_env()
+    rec = subprocess.Popen([sys.executable, "-m", "xdrr_ros.cli", "record", "--output", str(out)], cwd=ROOT, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        rep = subprocess.run([sys.executable, "-m", "xdrr_ros.cli", "replay", "bags/phantom_seed7", "--rate", "4",
+                              "--no-clock"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+        assert rep.returncode == 0, rep.stderr
+        time.sleep(1.0)
+        rec.send_signal(signal.SIGINT)
+        stdout, _ = rec.communicate(timeout=20)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    assert rec.returncode == 0, stdout
+    original = read_with_rosbags(ROOT / "bags" / "phantom_seed7")
+    copy = [m for m in read_with_rosbags(out) if not m[0].startswith(("/rosout", "/parameter_events"))]
+    assert sorted((t, ty) for t, ty, _, _ in copy) == sorted((t, ty) for t, ty, _, _ in original)
+    images = [m for t, _, _, m in copy if t == "/xray/pa/image"]
+    assert images[0].encoding == "mono16" and images[0].width == 1024
