@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime
 import importlib
 import sys
+import threading
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -59,6 +60,7 @@ class McapRecorder(Node):
         output = self.get_parameter("output").value or default_output()
         self.bag = BagWriter(output, self.get_parameter("compression").value)
         self._subs = {}
+        self._lock = threading.Lock()  # a write in an executor thread vs close() at shutdown
         self._only = {t for t in self.get_parameter("topics").value if t}
         self._exclude = set(self.get_parameter("exclude").value)
         self._timer = self.create_timer(float(self.get_parameter("discovery_period").value), self.discover)
@@ -86,14 +88,16 @@ class McapRecorder(Node):
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def _on_message(self, topic, data):
-        if not self.bag.closed:
-            self.bag.write(topic, data, self.get_clock().now().nanoseconds)
+        with self._lock:
+            if not self.bag.closed:
+                self.bag.write(topic, data, self.get_clock().now().nanoseconds)
 
     def close(self):
         """Finalise the bag (idempotent) and print the count."""
-        if self.bag.closed:
-            return
-        self.bag.close()
+        with self._lock:
+            if self.bag.closed:
+                return
+            self.bag.close()
         counts = ", ".join(f"{k}: {t['count']}" for k, t in self.bag.topics.items())
         print(f"mcap_recorder: recorded {self.bag.message_count} messages to {self.bag.path} ({counts})",
               flush=True)
