@@ -196,3 +196,25 @@ def test_missing_weights_fail_configure_and_lifecycle(rclpy_context, tmp_path, t
         ex.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+def test_best_effort_publishers_with_image_reliability(rclpy_context, tiny_weights, case):
+    """``image_reliability: best_effort`` accepts sensor-data (best-effort) camera publishers."""
+    from xdrr_ros.nodes.qos import sensor_data_qos
+
+    _, initial, views = case
+    node, probe, ex = _make(rclpy_context, tiny_weights, image_reliability="best_effort")
+    try:
+        pubs = {k: probe.create_publisher(Image if k[1] == "image" else CameraInfo, f"xray/{k[0]}/{k[1]}",
+                                          sensor_data_qos()) for k in probe.pubs}
+        probe.models_pub.publish(vertebrae_to_array_msg(initial.values(), make_header("xray_world"),
+                                                        include_mesh=True))
+        assert spin_until(ex, lambda: node.models is not None)
+        spin_until(ex, lambda: False, 0.5)   # best effort: let the publishers match first
+        for k, m in xray_set(views, 2.0, np.random.default_rng(3)).items():
+            pubs[k].publish(m)
+        assert spin_until(ex, lambda: probe.patches)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
