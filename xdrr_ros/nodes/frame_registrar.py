@@ -60,6 +60,12 @@ class FrameRegistrar:
             local.versions[label] = version
         return local.registrar
 
+    def prepare(self):
+        """Add every model to this thread's registrar now (renderer objects, coarse meshes), so the first
+        frame does not pay for it (call from the thread that will register)."""
+        for label in list(self._models):
+            self._registrar(label)
+
     def register_one(self, label, views, targets, initial_pose, **overrides):
         """One vertebra (SKIPPED result when ``label`` has no model)."""
         from ..registration import RegistrationResult

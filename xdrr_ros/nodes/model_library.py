@@ -43,3 +43,14 @@ class MeshLibrary:
             except (ValueError, KeyError) as e:
                 raise MeshUnavailableError(f"{label}: no mesh in the bundled CT ({e})") from None
         return self._ct[label]
+
+    def preload(self):
+        """Load every complete level's CT mesh now (configure time) rather than at the first models; a no-op
+        for ``mesh_source: message``. Returns the labels loaded."""
+        if self.source == "message":
+            return []
+        from ..phantom.models import ct_vertebra_models
+
+        for label, model in ct_vertebra_models().items():
+            self._ct.setdefault(label, model.mesh)
+        return list(self._ct)

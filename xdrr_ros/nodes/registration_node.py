@@ -112,6 +112,7 @@ class RegistrationNode(ManagedNode):
             self.diagnostics.set(diag.ERROR, f"configure failed: {e}", stage="lifecycle")
             return TransitionCallbackReturn.FAILURE
         self._library = MeshLibrary(self._p("mesh_source"))
+        self._library.preload()  # the CT meshes: heavy start-up belongs to configure
         self._job = ThreadPoolExecutor(1, thread_name_prefix="xdrr_frame")
         q = result_qos()
         self._pubs = {"registrations": self.create_lifecycle_publisher(VertebraRegistrationArray,
@@ -150,6 +151,8 @@ class RegistrationNode(ManagedNode):
     # --- inputs ---------------------------------------------------------------------------------------------
     def _models_changed(self, models):
         self._frames.set_models(models)
+        if self._job is not None:  # add them to the job thread's renderer before the first pair
+            self._job.submit(self._frames.prepare)
 
     def _on_patches(self, msg):
         if lifecycle_state(self) != "active" or self._job is None:

@@ -85,6 +85,7 @@ class TranslatorNode(ManagedNode):
             self.diagnostics.set(diag.ERROR, f"configure failed: {e}", stage="lifecycle")
             return TransitionCallbackReturn.FAILURE
         self._library = MeshLibrary(self._p("mesh_source"))
+        self._library.preload()  # the CT meshes: heavy start-up belongs to configure
         self._sync = StampSynchroniser(INPUT_TOPICS, float(self._p("sync_tolerance")), 5, float(self._p("max_age")))
         self._pub = self.create_lifecycle_publisher(DrrPatchArray, PATCHES_TOPIC, result_qos())
         self._create_subscriptions()
