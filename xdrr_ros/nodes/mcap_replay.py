@@ -113,6 +113,7 @@ class McapReplay(Node):
             self._play_once()
             if not self.get_parameter("loop").value:
                 break
+        self._wait_for_acks(5.0)
         self.finished.set()
         self.get_logger().info(f"replay finished: {self.published} messages published")
 
@@ -136,6 +137,18 @@ class McapReplay(Node):
                 self._publish_clock()
                 self._pubs[channel.id].publish(message.data)
                 self.published += 1
+
+    def _wait_for_acks(self, seconds):
+        """Let reliable subscribers acknowledge everything (a large image is many fragments) before the
+        replay reports it is finished and a caller exits."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + seconds
+        for pub in self._pubs.values():
+            left = deadline - time.monotonic()
+            if left <= 0 or self._stop.is_set():
+                break
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
     def close(self):
         """Stop the publishing thread."""

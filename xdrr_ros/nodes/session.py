@@ -62,6 +62,8 @@ def _make_nodes(args, out):
         nodes["registration"] = RegistrationNode(parameter_overrides=[mesh])
     import importlib.util
 
+    if args.processes:  # the replay starts once both child nodes are configured (their publishers exist)
+        _wait_for_publishers(nodes["monitor"], ("/xdrr/drr_patches", "/xdrr/registrations"), args.timeout)
     if importlib.util.find_spec("xdrr_ros.spine") is not None:  # the spine model core (issue 10) is installed
         from .spine_model_node import SpineModelNode
 
@@ -70,6 +72,12 @@ def _make_nodes(args, out):
                                                       Parameter("rate", value=float(args.rate)),
                                                       Parameter("delay", value=5.0 if args.processes else 2.0)])
     return nodes
+
+
+def _wait_for_publishers(node, topics, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not all(node.count_publishers(t) for t in topics):
+        time.sleep(0.1)
 
 
 def _start_processes(args, out):
