@@ -19,6 +19,7 @@ import yaml
 from conftest import child_env
 from geometry_msgs.msg import Pose, PoseArray
 from node_case import spin_until
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
@@ -113,7 +114,7 @@ def test_recorder_signal_leaves_every_received_message(tmp_path, rclpy_context, 
             sent += 1
             time.sleep(0.01)
             if i == 29:
-                time.sleep(0.3)
+                assert pub.wait_for_all_acked(Duration(seconds=5))   # the recorder's reader holds all 30
                 proc.send_signal(sig)
         stdout, _ = proc.communicate(timeout=20)
     finally:

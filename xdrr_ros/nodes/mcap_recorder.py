@@ -5,8 +5,9 @@ Discovers topics every ``discovery_period`` seconds (all but ``exclude``, or onl
 subscribes to each with its type's serialized (raw) messages and a QoS that matches every publisher
 (RELIABLE / TRANSIENT_LOCAL only when all publishers offer it, as rosbag2 does); the publishers' offered QoS
 profiles are stored with the channel. Each message is written as it arrives (log time = receive time on the
-node's clock). On SIGINT / SIGTERM the bag is finalised (summary with Statistics, ``metadata.yaml``), so
-every message received before the signal is in the file; the last line printed says how many.
+node's clock). On SIGINT / SIGTERM it stops discovering, takes what its subscriptions already hold (up to
+1 s), and finalises the bag (summary with Statistics, ``metadata.yaml``), so every message received before
+the signal is in the file; the last line printed says how many.
 
     mcap_recorder --ros-args -p output:=runs/session1
     xdrr record --output runs/session1 [--topics /xdrr/vertebra_poses /tf]
@@ -17,12 +18,13 @@ import datetime
 import importlib
 import sys
 import threading
+import time
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .mcap_bag import BagWriter
-from .node_base import declare, run_node
+from .node_base import declare
 
 DEFAULT_EXCLUDE = ["/rosout", "/parameter_events"]
 
@@ -87,6 +89,10 @@ class McapRecorder(Node):
                 cls, topic, lambda data, t=topic: self._on_message(t, data), subscription_qos(offered), raw=True)
             self.get_logger().info(f"recording {topic} [{type_name}]")
 
+    def stop_discovery(self):
+        """No new topics from now on (the drain at shutdown)."""
+        self._timer.cancel()
+
     def _on_message(self, topic, data):
         with self._lock:
             if not self.bag.closed:
@@ -115,12 +121,49 @@ def run(args):
     ros_args = ["xdrr", "--ros-args", "-p", f"output:={args.output}", "-p", f"compression:={args.compression}"]
     if args.topics:
         ros_args += ["-p", f"topics:=[{','.join(args.topics)}]"]
-    return run_node(McapRecorder, ros_args, threads=1)
+    return record_until_signal(ros_args)
+
+
+def record_until_signal(args=None, drain_s: float = 1.0):
+    """Spin the recorder until SIGINT / SIGTERM, then take what the subscriptions already hold (up to
+    ``drain_s`` seconds, until idle), finalise the bag and shut down: every message the recorder's readers
+    received before the signal is in the file. Returns 0."""
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        node = McapRecorder()
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.1)
+        node.stop_discovery()
+        before, deadline = -1, time.monotonic() + drain_s
+        while node.bag.message_count != before and time.monotonic() < deadline:
+            before = node.bag.message_count
+            for _ in range(100):
+                ex.spin_once(timeout_sec=0.01)
+        ex.shutdown()
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        for s, h in previous.items():
+            signal.signal(s, h)
+        rclpy.try_shutdown()
+    return 0
 
 
 def main(args=None):
     """Console script ``mcap_recorder``."""
-    return run_node(McapRecorder, args, threads=1)
+    return record_until_signal(args)
 
 
 if __name__ == "__main__":
