@@ -30,6 +30,11 @@ RASTER = Extension(
 # One console script per ROS node: name -> module with main().
 NODES = {
     "initial_models_node": "xdrr_ros.nodes.initial_models_node",
+    "translator_node": "xdrr_ros.nodes.translator_node",
+    "registration_node": "xdrr_ros.nodes.registration_node",
+    "spine_model_node": "xdrr_ros.nodes.spine_model_node",
+    "mcap_recorder": "xdrr_ros.nodes.mcap_recorder",
+    "mcap_replay": "xdrr_ros.nodes.mcap_replay",
 }
 
 setup(
@@ -47,7 +52,7 @@ setup(
     # both against the imports); versions are pinned in requirements.txt
     install_requires=["setuptools", "numpy", "scipy", "opencv-python-headless", "scikit-image", "matplotlib",
                       "trimesh", "fast-simplification", "PyYAML", "torch", "moderngl", "cma", "nibabel",
-                      "tqdm"],
+                      "tqdm", "mcap"],
     zip_safe=False,
     maintainer="xdrr_ros authors",
     maintainer_email="xdrr_ros@example.org",

@@ -15,6 +15,7 @@ COMMANDS = {
     ("simulate",): ("xdrr_ros.phantom.simulate_cli", "simulate a biplanar X-ray pair with ground truth"),
     ("bench", "render"): ("xdrr_ros.benchmarks.render", "benchmark the mesh DRR renderer + metric"),
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
+    ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
@@ -24,6 +25,10 @@ COMMANDS = {
     ("evaluate", "update"): ("xdrr_ros.evaluation.update", "intraoperative update: warm-started re-registration"),
     ("evaluate", "all"): ("xdrr_ros.evaluation.report", "every experiment, one Markdown report"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),
+    ("session",): ("xdrr_ros.nodes.session", "the main job through the ROS nodes: replay, translate, register, record"),
+    ("record",): ("xdrr_ros.nodes.mcap_recorder", "record topics to a rosbag2-compatible MCAP bag"),
+    ("bag", "phantom"): ("xdrr_ros.nodes.phantom_bag", "write a phantom session as a bag"),
+    ("replay",): ("xdrr_ros.nodes.mcap_replay", "replay an MCAP bag with recorded QoS and timing, /clock"),
 }
 
 

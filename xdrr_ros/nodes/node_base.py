@@ -1,0 +1,142 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""What the xdrr_ros nodes share: parameter declaration with descriptions and ranges, the ``autostart`` of a
+managed node, and a ``main`` that spins until SIGINT / SIGTERM and shuts down cleanly."""
+from __future__ import annotations
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from . import diagnostics as diag
+
+
+class ManagedNode(LifecycleNode):
+    """The managed nodes' shared behaviour: ``self.diagnostics`` (stages ``lifecycle`` and ``input``), the
+    count of rejected inputs, and the lifecycle transitions around the subclass's ``on_configure`` and
+    :meth:`close` (which releases what configure made)."""
+
+    choices: dict = {}  # string parameter -> allowed values (checked on every set)
+
+    def __init__(self, node_name: str, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
+        self.add_on_set_parameters_callback(self._validate_choices)
+
+    def _validate_choices(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        reason = check_choices(params, self.choices)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    def _reject(self, reason: str, topic: str):
+        """Log a rejected input and report it as ERROR (stage ``input``) naming the topic."""
+        self.rejected += 1
+        self.get_logger().error(reason)
+        self.diagnostics.set(diag.ERROR, reason, {"input": topic}, stage="input")
+
+    def _on_models(self, msg, topic="xdrr/initial_models"):
+        """Take a VertebraModelArray (meshes from ``self._library``): the valid vertebrae become
+        ``self.models``; a rejected array keeps the previous models; each reject is an ERROR."""
+        from .inputs import InputError, model_array
+
+        try:
+            models, rejected = model_array(msg, topic, self._library, self._p("frame_id"))
+        except InputError as e:
+            return self._reject(f"{e}; keeping the previous models", e.topic)
+        self.models = models
+        self._models_changed(models)
+        for reason in rejected:
+            self._reject(reason, topic)
+        if not rejected:
+            self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": topic}, stage="input")
+        return None
+
+    def _models_changed(self, models):
+        """Hook: new models were taken."""
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Start publishing."""
+        self.diagnostics.set(diag.OK, "active", stage="lifecycle")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop publishing (inputs are still validated, not processed)."""
+        self.diagnostics.set(diag.OK, "inactive", stage="lifecycle")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Release what configure made."""
+        self.close()
+        self.diagnostics.set(diag.OK, "unconfigured", stage="lifecycle")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Release everything."""
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def close(self):
+        """Release publishers, subscriptions and workers (subclasses; idempotent)."""
+
+
+def declare(node, name, default, description, lo=None, hi=None, choices=None, read_only=False):
+    """Declare a parameter with its description, an inclusive numeric range ``[lo, hi]`` (ints / floats) and,
+    for strings, the allowed ``choices`` (listed in the description and checked by :func:`check_choices`)."""
+    text = description + (f" (one of: {', '.join(choices)})" if choices else "")
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None and isinstance(default, bool):
+        raise TypeError("booleans have no range")
+    if lo is not None and isinstance(default, int):
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+    elif lo is not None and isinstance(default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    node.declare_parameter(name, default, d)
+    return default
+
+
+def check_choices(params, choices: dict):
+    """None when every string parameter in ``params`` takes an allowed value, else the reason."""
+    for p in params:
+        if p.name in choices and p.value not in choices[p.name]:
+            return f"{p.name} must be one of {', '.join(choices[p.name])}, got {p.value!r}"
+    return None
+
+
+def autostart(node):
+    """Configure and activate a managed node when its ``autostart`` parameter is true (a plain run works)."""
+    if bool(node.get_parameter("autostart").value):
+        node.trigger_configure()
+        if lifecycle_state(node) == "inactive":
+            node.trigger_activate()
+
+
+def lifecycle_state(node) -> str:
+    """The managed node's current primary state label: unconfigured, inactive, active or finalized."""
+    return node._state_machine.current_state[1]
+
+
+def run_node(factory, args=None, threads=2):
+    """Console-script body: init, build the node, spin a multi-threaded executor until SIGINT / SIGTERM
+    (rclpy's signal handlers raise ExternalShutdownException), destroy, shut down. Returns 0."""
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=threads)
+    try:
+        node = factory()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if hasattr(node, "close"):
+                node.close()
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
