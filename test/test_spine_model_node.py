@@ -1,8 +1,8 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""spine_model_node in-process against a stand-in core (the spine model core, issue 10, is not on this
-branch): 3D centres and per-view picks (triangulated through the calibrations) -> initial models; a
-registration array -> SpineReconstruction + poses + markers; bad input -> ERROR; without the core,
-configure fails with an ERROR diagnostic."""
+"""spine_model_node in-process against a stand-in core (and the real core in the last test): 3D centres
+and per-view picks (triangulated through the calibrations) -> initial models; a registration array ->
+SpineReconstruction + poses + markers; bad input -> ERROR; without the core, configure fails with an ERROR
+diagnostic (skipped where the core is installed)."""
 from __future__ import annotations
 
 import importlib.util
