@@ -4,8 +4,9 @@
 The default case is a seeded scoliotic variant of the real CT (phantom) with its own vertebra shapes
 (anatomical shape variation), never used to train the translator. What runs today:
 1. simulate the biplanar PA + LAT X-rays of the case (written as PNG);
-2. initial models = the ground truth displaced by seeded errors (±5 mm, ±10° per axis, the paper's
-   Sec. IV.A ranges), standing in for the automatic initialisation;
+2. initial models = the level's mean shape (the undeformed CT mesh, never the case's own varied mesh) at the
+   ground-truth pose displaced by seeded errors (±5 mm, ±10° per axis, the paper's Sec. IV.A ranges),
+   standing in for the automatic initialisation;
 3. the X-ray -> DRR translator (shipped weights) crops each vertebra's patch about its initial model in
    both views and translates it; the middle channel is the registration target (the levels held out of the
    translator's training are printed and marked with *);
@@ -52,7 +53,7 @@ def _summary(params, levels, rows, timings, held_out):
     return {
         "case": params, "levels": levels, "targets": "translator middle channel (shipped weights)",
         "translator_held_out_levels": held_out,
-        "initial_errors": "ground truth displaced by U[-5,5] mm, U[-10,10] deg per axis (seeded)",
+        "initial_errors": "mean shape at the ground-truth pose displaced by U[-5,5] mm, U[-10,10] deg per axis",
         "rows": rows, "mean_landmark_rms_mm": float(fitted.mean()),
         "landmark_rms_mm_overall": float(np.sqrt((fitted ** 2).mean())),
         "median_seconds_per_vertebra": float(np.median(secs)), "timings": timings,
@@ -102,13 +103,14 @@ def _register_all(case, levels, initial_models, translated, translator, seed):
     size = translator.size
     for lv in levels:
         gt = case.models[lv]
-        registrar.add_model(lv, gt.mesh, gt.landmarks_local)
+        model = initial_models[lv]          # the level's mean shape, never the patient's own mesh
+        registrar.add_model(lv, model.mesh, model.landmarks_local)
         pviews = [case.views[n].with_patch_transform(translated[n][lv].a, size, size) for n in VIEW_NAMES]
         targets = np.stack([translated[n][lv].image[1] for n in VIEW_NAMES])  # middle channel
         initial_pose = initial_models[lv].pose
         res = registrar.register(lv, pviews, targets, initial_pose)
         truth = gt.landmarks_world()
-        fitted_models[lv] = VertebraModel(lv, gt.mesh, gt.landmarks_local, res.pose)
+        fitted_models[lv] = VertebraModel(lv, model.mesh, model.landmarks_local, res.pose)
         row = {"level": lv, "held_out_of_training": lv in held_out, "status": res.status.name,
                "confidence": res.confidence,
                "initial_rms_mm": landmark_rms(initial_models[lv].landmarks_world(), truth),
@@ -131,6 +133,7 @@ def run(args):
     from .anatomy.vertebra import VertebraModel
     from .geometry.pose import pose_vector_to_matrix
     from .geometry.projection import VIEW_NAMES
+    from .phantom.models import ct_vertebra_models
     from .phantom.variants import make_variant
     from .phantom.xray import hu_to_mu, simulate_biplanar
     from .translation.translator import Translator
@@ -155,7 +158,8 @@ def run(args):
         cv2.imwrite(str(out / f"xray_{n}.png"), np.round(im.display * 65535).astype(np.uint16))
 
     starts = random_starts(len(levels), args.seed)
-    initial_models = {lv: VertebraModel(lv, case.models[lv].mesh, case.models[lv].landmarks_local,
+    templates = ct_vertebra_models(levels)   # mean shapes: the undeformed CT (the variant's shapes vary about it)
+    initial_models = {lv: VertebraModel(lv, templates[lv].mesh, templates[lv].landmarks_local,
                                         case.models[lv].pose @ pose_vector_to_matrix(starts[k]))
                       for k, lv in enumerate(levels)}
     t0 = time.perf_counter()
