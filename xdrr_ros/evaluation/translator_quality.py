@@ -28,24 +28,19 @@ import numpy as np
 CHANNELS = ("superior", "middle", "inferior")
 
 
-def ncc(a, b):
-    """Normalised cross-correlation of two images (0 when either is flat)."""
-    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
-    a, b = a - a.mean(), b - b.mean()
-    den = np.sqrt((a * a).sum() * (b * b).sum())
-    return float((a * b).sum() / den) if den > 0 else 0.0
-
-
 def patch_scores(pred, truth, scale):
     """{channel: (ssim, ncc, mse)} of one (3, S, S) patch pair (mm)."""
     from skimage.metrics import structural_similarity
+
+    from ..similarity import make_metric
 
     out = {}
     for c, name in enumerate(CHANNELS):
         p, t = pred[c] / scale, truth[c] / scale
         s = structural_similarity(t, p, data_range=1.0, gaussian_weights=True, sigma=1.5,
                                   use_sample_covariance=False)
-        out[name] = (float(s), ncc(p, t), float(((p - t) ** 2).mean()))
+        ncc = float(make_metric("NCC", t.astype(np.float32)).score(p[None].astype(np.float32))[0])
+        out[name] = (float(s), ncc, float(((p - t) ** 2).mean()))
     return out
 
 

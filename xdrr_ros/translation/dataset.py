@@ -24,7 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -214,7 +214,7 @@ class PairSampler:
                 out[c] = imgs[present.index(x)]
         return out
 
-    def pair(self, k, level, rng, randomise=True, display=None):
+    def pair(self, k, level, rng, display=None):
         """One (input (1, S, S) normalised, target (3, S, S) mm) pair of variant k's ``level``; ``display``
         (the full standard radiograph) is cropped instead of a randomised formation when given."""
         data = self.variants[k]
@@ -224,7 +224,7 @@ class PairSampler:
         else:
             soft = crop_patch(data.soft[self.view], a, self.size)
             bone = crop_patch(data.bone[self.view], a, self.size)
-            xray = randomised_xray(soft, bone, rng, self.appearance) if randomise else np.exp(-(soft + bone))
+            xray = randomised_xray(soft, bone, rng, self.appearance)
         target = self.target(k, level, a)
         if self.augmentation.endplate_deg > 0:
             e = self.augmentation.endplate_deg
@@ -243,8 +243,7 @@ def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0):
     """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
     the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
     augmentation. Returns (inputs (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
-    aug = Augmentation(shift_mm, (1.0, 1.0), 0.0, 0.0)
-    sampler = PairSampler(variants, view, levels, size, aug, seed=seed)
+    sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed)
     rng = np.random.default_rng([seed, 17])
     displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
     pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]

@@ -70,8 +70,8 @@ def endplate_homography(size, superior_deg, inferior_deg, half_extent=None):
 
 
 def warp_patch(patch, h):
-    """A (..., size, size) patch (channels first) warped by the patch homography ``h`` (bilinear, zeros
-    outside for DRR channels is the caller's choice: edge values here, as for X-ray crops)."""
+    """A (..., size, size) patch (channels first) warped by the patch homography ``h`` (bilinear, edge values
+    outside, the same for X-ray and DRR channels so that the pair stays identical)."""
     import cv2
 
     p = np.asarray(patch, np.float32)
