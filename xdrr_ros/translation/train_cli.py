@@ -22,6 +22,7 @@ def add_arguments(parser):
     parser.add_argument("--iterations", type=int, default=6000, help="training iterations (default 6000)")
     parser.add_argument("--size", type=int, default=128, help="patch side in pixels, a power of 2 (default 128)")
     parser.add_argument("--ngf", type=int, default=24, help="generator base width (default 24)")
+    parser.add_argument("--ndf", type=int, default=32, help="discriminator base width (default 32)")
     parser.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
@@ -38,7 +39,7 @@ def add_arguments(parser):
 def _validate(args):
     if args.size < 32 or args.size & (args.size - 1):
         raise SystemExit(f"xdrr train translator: --size must be a power of 2 >= 32, got {args.size}")
-    for name in ("iterations", "ngf", "batch"):
+    for name in ("iterations", "ngf", "ndf", "batch"):
         if getattr(args, name) < 1:
             raise SystemExit(f"xdrr train translator: --{name} must be >= 1")
     if bool(args.ct) != bool(args.labels):
@@ -59,7 +60,7 @@ def run(args):
         from ..phantom.ct import use_ct_files
 
         use_ct_files(args.ct, args.labels)
-    config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, batch=args.batch,
+    config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, ndf=args.ndf, batch=args.batch,
                          iterations=args.iterations, seed=args.seed, threads=args.threads,
                          gan_weight=args.gan_weight)
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
@@ -80,7 +81,7 @@ def run(args):
         g = UNetGenerator(ngf=args.ngf, depth=args.size.bit_length() - 1)
         g.load_state_dict(best["g"])
         path = weights_path(args.view) if args.export == "package" else args.export
-        meta = {"patch_size": args.size, "dilation": 2.0, "ngf": args.ngf,
+        meta = {"patch_size": args.size, "dilation": 2.0, "ngf": args.ngf, "ndf": args.ndf,
                 "train_seeds": list(seeds), "validation_seeds": list(ds.VALIDATION_SEEDS),
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
