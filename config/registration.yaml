@@ -15,6 +15,7 @@ registration_node:
     seed: 0
     low_confidence: 0.9
     failed_confidence: 0.3
+    confidence_calibration: "package"  # package | a JSON path | "" (uncalibrated NCC rule)
     workers: 1                   # registration threads (CPU backend)
     warm_start: true             # start from the last usable result when recent
     warm_start_max_age: 30.0     # s (by stamp)

@@ -1,6 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Table I / Table III measures on known answers."""
 import numpy as np
+import pytest
 
 from xdrr_ros.evaluation.target_comparison import uncertainty_weights
 from xdrr_ros.evaluation.translator_quality import middle_leak_share, patch_scores
@@ -32,3 +33,21 @@ def test_middle_leak_share():
 def test_uncertainty_weights():
     sd = np.array([[[0.0, 1.0, 2.0, 1.0]]])
     np.testing.assert_allclose(uncertainty_weights(sd), [[[1.0, 0.5, 0.2, 0.5]]])
+
+
+def test_position_fidelity_tells_a_faithful_translator_from_a_centre_biased_one():
+    from xdrr_ros.evaluation.translator_quality import centroid, position_fidelity
+
+    def blob(du, dv):
+        v, u = np.mgrid[:32, :32]
+        return np.exp(-((u - 15.5 - du) ** 2 + (v - 15.5 - dv) ** 2) / 8.0)
+
+    offsets = np.random.default_rng(0).uniform(-5, 5, (12, 2))
+    truth = [blob(*o) for o in offsets]
+    np.testing.assert_allclose(centroid(blob(2.0, -3.0)), [17.5, 12.5], atol=1e-6)
+    gain, err = position_fidelity(truth, truth)
+    assert gain == pytest.approx(1.0) and err == pytest.approx(0.0, abs=1e-9)
+    gain, err = position_fidelity([blob(0, 0)] * 12, truth)          # always at the crop centre
+    assert abs(gain) < 1e-6 and err > 2.0
+    gain, _ = position_fidelity([blob(*(0.5 * o)) for o in offsets], truth)  # halfway
+    assert gain == pytest.approx(0.5, abs=0.01)

@@ -22,6 +22,8 @@ COMMANDS = {
     ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),
     ("evaluate", "target"): ("xdrr_ros.evaluation.target_comparison", "paper Table III: X-ray vs translated target"),
     ("evaluate", "pipeline"): ("xdrr_ros.evaluation.pipeline_cli", "paper Tables IV-V: the full pipeline"),
+    ("evaluate", "failures"): ("xdrr_ros.evaluation.failure_detection_cli",
+                               "failure detection: calibrate the confidence, detection / false-alarm rates"),
     ("evaluate", "update"): ("xdrr_ros.evaluation.update", "intraoperative update: warm-started re-registration"),
     ("evaluate", "all"): ("xdrr_ros.evaluation.report", "every experiment, one Markdown report"),
     ("demo",): ("xdrr_ros.demo", "run the full pipeline on the bundled default case"),

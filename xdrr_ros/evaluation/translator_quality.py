@@ -14,6 +14,8 @@ Measures per channel (superior, middle, inferior), mean +- SD over patches: SSIM
 ``DRR_SCALE_MM`` (so on [0, 1] images, like the paper's). The top-level fields of a split are the middle
 channel's (the one registered). ``middle_leak_share``: the share of the predicted middle channel's sum that
 falls outside the middle vertebra's ground-truth silhouette dilated by 2 px (structure separation).
+``middle_position_gain`` / ``middle_position_error_px`` (:func:`position_fidelity`): does the predicted middle
+vertebra move with the true one inside the crop (gain 1) or stay where the crop centre is (gain < 1)?
 Timing: ``ms_per_patch`` (batch 1) and ``ms_per_patch_batched`` (all levels of a view at once), median of
 repeated runs on this machine.
 """
@@ -55,7 +57,26 @@ def middle_leak_share(pred_middle, truth_middle, dilate_px=2):
     return float(p[sil == 0].sum() / total) if total > 0 else 0.0
 
 
-def _summary(scores, leaks):
+def centroid(image):
+    """(u, v) intensity centroid (px) of a non-negative image."""
+    w = np.maximum(np.asarray(image, float), 0.0)
+    v, u = np.mgrid[:w.shape[0], :w.shape[1]]
+    total = max(float(w.sum()), 1e-12)
+    return np.array([(w * u).sum() / total, (w * v).sum() / total])
+
+
+def position_fidelity(pred_middles, truth_middles):
+    """(gain, RMS error px): least-squares slope of the predicted middle channel's centroid on the ground
+    truth's (u and v pooled, both about their means) and the RMS centroid distance. A gain of 1 follows the
+    vertebra; a gain below 1 pulls it towards where the crop puts it (centre bias)."""
+    p = np.array([centroid(m) for m in pred_middles])
+    t = np.array([centroid(m) for m in truth_middles])
+    pc, tc = (p - p.mean(0)).ravel(), (t - t.mean(0)).ravel()
+    gain = float(pc @ tc / max(float(tc @ tc), 1e-12))
+    return gain, float(np.sqrt(((p - t) ** 2).sum(1).mean()))
+
+
+def _summary(scores, leaks, pred_middles, truth_middles):
     out = {"n": len(scores), "channels": {}}
     for name in CHANNELS:
         arr = np.array([s[name] for s in scores])
@@ -64,6 +85,7 @@ def _summary(scores, leaks):
                                  "mse_mean": float(arr[:, 2].mean())}
     out.update(out["channels"]["middle"])
     out["middle_leak_share"] = float(np.mean(leaks))
+    out["middle_position_gain"], out["middle_position_error_px"] = position_fidelity(pred_middles, truth_middles)
     return out
 
 
@@ -104,7 +126,7 @@ def run_translator_quality(variants=3, seed=0, progress=print, picture=None):
             idx = [i for i, (_, lv) in enumerate(keys) if (lv in ds.HELD_OUT_LEVELS) == (split == "heldout")]
             scores = [patch_scores(pred[i], y[i], DRR_SCALE_MM) for i in idx]
             leaks = [middle_leak_share(pred[i, 1], y[i, 1]) for i in idx]
-            doc[view][split] = _summary(scores, leaks)
+            doc[view][split] = _summary(scores, leaks, pred[idx, 1], y[idx, 1])
             progress(f"{view} {split:>7}: middle SSIM {doc[view][split]['ssim_mean']:.3f} +- "
                      f"{doc[view][split]['ssim_sd']:.3f}  NCC {doc[view][split]['ncc_mean']:.3f}  "
                      f"leak {doc[view][split]['middle_leak_share']:.3f}  (n={len(idx)})")

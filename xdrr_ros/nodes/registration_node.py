@@ -67,6 +67,9 @@ def _declare_parameters(node):
     declare(node, "seed", 0, "seed of the optimiser", 0, 2 ** 31 - 1)
     declare(node, "low_confidence", 0.9, "confidence below which a fit is LOW_CONFIDENCE", 0.0, 1.0)
     declare(node, "failed_confidence", 0.3, "confidence below which a fit is FAILED", 0.0, 1.0)
+    declare(node, "confidence_calibration", "package",
+            "calibrated failure detection, read at configure: 'package' (the shipped calibration), a JSON path, "
+            "or '' (uncalibrated: OK when the NCC confidence reaches low_confidence)")
     declare(node, "workers", 1, "registration threads (CPU backend; the GL backend uses 1)", 1, 32)
     declare(node, "warm_start", True, "start from the last usable result when it is recent")
     declare(node, "warm_start_max_age", 30.0, "a result older than this (s, by stamp) is not a warm start",
@@ -83,7 +86,7 @@ class RegistrationNode(ManagedNode):
     def __init__(self, node_name: str = "registration_node", **kwargs):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
-        self.models, self.last_results, self.last_output = None, {}, None
+        self.models, self.last_results, self.last_output, self._calibration = None, {}, None, None
         self.frames_done = 0
         self._frames, self._job, self._pending, self._busy = None, None, None, False
         self._lock = threading.Lock()
@@ -99,13 +102,18 @@ class RegistrationNode(ManagedNode):
             translation_range_mm=1000.0 * float(self._p("translation_range")),
             rotation_range_deg=math.degrees(float(self._p("rotation_range"))),
             max_evaluations=evals or None, restarts=int(self._p("restarts")), seed=int(self._p("seed")),
-            low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")))
+            low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")),
+            calibration=self._calibration)
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Create the registrar (renderer), its worker threads, the publishers and subscriptions."""
+        from ..registration.calibration import load_calibration
+
         t0 = time.perf_counter()
         try:
+            source = self._p("confidence_calibration")
+            self._calibration = load_calibration(None if source == "package" else source) if source else None
             self._frames = FrameRegistrarFactory.make(self._config(), int(self._p("workers")))
         except Exception as e:  # noqa: BLE001 - a renderer that cannot start is a configure failure
             self.get_logger().error(f"configure failed: {e}")

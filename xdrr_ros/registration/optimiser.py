@@ -31,7 +31,8 @@ from ..drr.renderer import GeometryBehindSourceError
 from ..geometry.pose import apply_transform
 from ..similarity import make_metric
 from .cost import Parametrisation, RegistrationCost
-from .result import RegistrationResult, RegistrationStatus, classify, confidence_from_ncc
+from .calibration import fit_features, smoothed
+from .result import RegistrationResult, RegistrationStatus, classify, classify_calibrated, confidence_from_ncc
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,9 @@ class RegistrationConfig:
     low_confidence: float = 0.9
     failed_confidence: float = 0.3
     bound_fraction: float = 0.02        # |dv| within this share of the bound counts as "at the bound"
+    # calibrated failure detection (calibration.ConfidenceCalibration); used when it applies to the metric
+    # and mode: confidence = P(landmark RMS < 2 mm), OK only at or above its threshold
+    calibration: object = None
 
 
 def _block_average(images, f):
@@ -353,9 +357,16 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
     images = cost.render(x[None])
     sim = cost.scores_of_images(images)[0]
     ncc_v = confidence_metric.score_views(images)[0]
+    ncc_s = make_metric("NCC", smoothed(cost.targets)).score_views(smoothed(images))[0]
     conf = confidence_from_ncc(ncc_v)
-    status, message = classify(conf, acc.converged, search.at_bound(x, cfg.bound_fraction), cfg.low_confidence,
-                               cfg.failed_confidence)
+    at_bound = search.at_bound(x, cfg.bound_fraction)
+    cal = cfg.calibration
+    if cal is not None and cal.applies_to(cfg.metric, cfg.mode):
+        features = fit_features(ncc_v, ncc_s, x, at_bound, acc.converged, cfg.translation_range_mm,
+                                cfg.rotation_range_deg)
+        status, message, conf = classify_calibrated(cal, features, conf, cfg.failed_confidence)
+    else:
+        status, message = classify(conf, acc.converged, at_bound, cfg.low_confidence, cfg.failed_confidence)
     pose = param.poses(initial_pose, x[None])[0]
     u = param.shape_coefficients(x[None])
     u = np.zeros(0) if u is None else u[0]
@@ -363,6 +374,7 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
         status=status, message=message, pose=pose, initial_pose=initial_pose.copy(), parameters=x,
         parameter_names=param.names, shape_coefficients=u, scale=float(x[6]) if param.has_scale else 1.0,
         metric=cfg.metric, similarity_per_view=sim, cost=float(sim.sum()), confidence=conf, ncc_per_view=ncc_v,
+        smoothed_ncc_per_view=ncc_s, at_bound=tuple(at_bound),
         converged=acc.converged, stop_reason=acc.stop_reason, evaluations=acc.evaluations,
         iterations=acc.iterations, wall_time_s=time.perf_counter() - t_start, history=acc.history,
         history_best=acc.history_best, landmarks_world=_fitted_landmarks(pose, u, shape_model, landmarks_local),

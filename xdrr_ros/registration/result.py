@@ -7,9 +7,10 @@ Status values equal the message constants ``STATUS_OK = 0``, ``STATUS_LOW_CONFID
 Confidence (in [0, 1]): ``clip(min over views of NCC(DRR(fitted), target), 0, 1)`` — the normalised cross
 correlation of raw intensities between the final DRR and the target, whatever metric was optimised, taking
 the worse view. A perfect fit on a clean DRR-like target gives ~1; a wrong structure or noise gives < 0.5.
-This mapping is NOT calibrated against registration error: trusted systems calibrate uncertainty against
-measured errors (uncertainty does not map linearly to error), so fit a calibration (e.g. isotonic, confidence
--> P(landmark RMS < 2 mm)) on the phantom experiments before relying on it clinically.
+This mapping is not calibrated against registration error; with a calibration
+(:mod:`xdrr_ros.registration.calibration`, ``RegistrationConfig.calibration``) the confidence is instead the
+calibrated P(landmark RMS < 2 mm) and OK requires it to reach the calibration's threshold
+(:func:`classify_calibrated`).
 
 Status rules (:func:`classify`): a blank / non-finite target, a model that does not project into a view or
 a non-rigid call without a shape model -> FAILED before optimisation; confidence < ``failed_confidence`` ->
@@ -54,6 +55,8 @@ class RegistrationResult:
     cost: float = float("nan")             # paper Eq. 4: sum of the per-view similarities (maximised)
     confidence: float = 0.0
     ncc_per_view: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    smoothed_ncc_per_view: np.ndarray = field(default_factory=lambda: np.zeros(0))  # both blurred (calibration)
+    at_bound: tuple = ()                   # names of the parameters that ended on their bound
     converged: bool = False
     stop_reason: str = ""
     evaluations: int = 0
@@ -92,6 +95,7 @@ class RegistrationResult:
             "shape_coefficients": arr(self.shape_coefficients), "scale": float(self.scale),
             "metric": self.metric, "similarity_per_view": arr(self.similarity_per_view), "cost": float(self.cost),
             "confidence": float(self.confidence), "ncc_per_view": arr(self.ncc_per_view),
+            "smoothed_ncc_per_view": arr(self.smoothed_ncc_per_view), "at_bound": list(self.at_bound),
             "converged": bool(self.converged), "stop_reason": self.stop_reason,
             "evaluations": int(self.evaluations), "iterations": int(self.iterations),
             "wall_time_s": float(self.wall_time_s), "history": [float(h) for h in self.history],
@@ -122,3 +126,15 @@ def classify(confidence, converged, at_bound, low_confidence=0.9, failed_confide
     if problems:
         return RegistrationStatus.LOW_CONFIDENCE, "; ".join(problems)
     return RegistrationStatus.OK, ""
+
+
+def classify_calibrated(calibration, features, ncc_confidence, failed_confidence=0.3):
+    """(status, message, confidence) with a calibration: confidence = P(error < 2 mm); FAILED below
+    ``failed_confidence`` of the raw NCC confidence, OK when the calibration passes the fit."""
+    p = float(calibration.probability(features))
+    if ncc_confidence < failed_confidence:
+        status, message = classify(ncc_confidence, True, [], 1.0, failed_confidence)
+        return status, message, p
+    if not calibration.ok(features):
+        return RegistrationStatus.LOW_CONFIDENCE, calibration.why_not_ok(features), p
+    return RegistrationStatus.OK, "", p

@@ -11,6 +11,7 @@ from __future__ import annotations
 import datetime
 import shlex
 import sys
+from dataclasses import replace
 
 from .. import cache_dir
 
@@ -26,6 +27,8 @@ def add_arguments(parser):
     parser.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
+    parser.add_argument("--shift-mm", type=float, default=5.0,
+                        help="crop-centre shift augmentation, +- mm (default 5, the paper's)")
     parser.add_argument("--gan-weight", type=float, default=1.0, help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", help="start the generator from this run folder's best.pt (fine-tuning)")
     parser.add_argument("--train-variants", type=int, default=0,
@@ -42,6 +45,8 @@ def _validate(args):
     for name in ("iterations", "ngf", "ndf", "batch"):
         if getattr(args, name) < 1:
             raise SystemExit(f"xdrr train translator: --{name} must be >= 1")
+    if not 0.0 <= args.shift_mm <= 12.0:
+        raise SystemExit("xdrr train translator: --shift-mm must be in [0, 12]")
     if bool(args.ct) != bool(args.labels):
         raise SystemExit("xdrr train translator: --ct and --labels go together")
 
@@ -70,7 +75,8 @@ def run(args):
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
-    sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, seed=args.seed,
+    augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm)
+    sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
                              render_threads=args.threads or None)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
@@ -85,7 +91,8 @@ def run(args):
                 "train_seeds": list(seeds), "validation_seeds": list(ds.VALIDATION_SEEDS),
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
-                "iterations": args.iterations, "gan_weight": args.gan_weight, "init_from": args.init_from,
+                "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
+                "init_from": args.init_from,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),

@@ -1,0 +1,172 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Calibrated failure detection: the logistic calibration, its threshold, its use by register(), the faults."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from xdrr_ros.drr.renderer import MeshDRRRenderer
+from xdrr_ros.drr.synthetic import ap_lat_views
+from xdrr_ros.evaluation import failure_detection as fd
+from xdrr_ros.evaluation.synthetic import synthetic_vertebra, world_pose
+from xdrr_ros.geometry.pose import pose_vector_to_matrix
+from xdrr_ros.registration import RegistrationConfig, RegistrationStatus, add_registration_object, register
+from xdrr_ros.registration.calibration import (FEATURES, SHIPPED_CALIBRATION, CalibrationError,
+                                               ConfidenceCalibration, fit_calibration, fit_features, isotonic,
+                                               load_calibration, ok_threshold, smoothed)
+from xdrr_ros.registration.result import classify_calibrated
+
+
+def _synthetic_fits(n, seed):
+    """Features of n fits whose truth is 'good' exactly when the worse view's NCC exceeds 0.8."""
+    rng = np.random.default_rng(seed)
+    ncc = rng.uniform(0.2, 1.0, (n, 2))
+    x = np.array([fit_features(v, v, rng.uniform(-5, 5, 6), False, True, 5.0, 10.0) for v in ncc])
+    return x, ncc.min(1) > 0.8
+
+
+def test_features_have_known_values():
+    f = fit_features([0.9, 0.7], [0.95, 0.85], [1.0, -2.5, 0.5, 3.0, -6.0, 1.0], True, False, 5.0, 10.0)
+    np.testing.assert_allclose(f, [0.7, 0.8, 0.2, 0.85, 0.5, 0.6, 1.0, 0.0])
+    assert len(f) == len(FEATURES)
+
+
+def test_threshold_keeps_the_allowed_share_of_bad_fits():
+    p = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.99])
+    good = np.array([0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1], bool)  # 10 bad, the best bad at 0.95
+    t = ok_threshold(p, good, 0.1)  # one bad fit of ten may pass: midway between 0.9 and the next good, 0.97
+    assert t == pytest.approx(0.935) and ((p >= t) & ~good).sum() == 1
+    t0 = ok_threshold(p, good, 0.0)  # none may pass: midway between 0.95 and 0.97
+    assert t0 == pytest.approx(0.96) and ((p >= t0) & ~good).sum() == 0
+
+
+def test_isotonic_regression_is_monotone_and_pools_violators():
+    kx, kp = isotonic([1, 2, 3, 4, 5, 6], [0, 1, 0, 0, 1, 1])
+    assert np.all(np.diff(kp) >= 0) and np.all(np.diff(kx) >= 0)
+    np.testing.assert_allclose(np.interp([1, 2.5, 6], kx, kp), [0.0, 1 / 3, 1.0])
+
+
+def test_fitted_calibration_separates_and_round_trips():
+    x, good = _synthetic_fits(400, 0)
+    cal = fit_calibration(x, good, max_false_ok=0.05, provenance={"what": "synthetic"})
+    ok = cal.ok(x)
+    assert (ok & ~good).sum() <= 0.05 * (~good).sum()
+    assert (ok & good).sum() >= 0.8 * good.sum()
+    xt, gt = _synthetic_fits(400, 1)  # unseen fits behave alike
+    okt = cal.ok(xt)
+    assert (okt & ~gt).sum() <= 0.1 * (~gt).sum() and (okt & gt).sum() >= 0.7 * gt.sum()
+    p = cal.probability(x)
+    assert np.all(np.diff(p[np.argsort(x[:, 3])]) >= -1e-12)  # monotone in the score
+    back = ConfidenceCalibration.from_json(cal.to_json())
+    np.testing.assert_allclose(back.probability(x), p)
+    assert back.score_threshold == cal.score_threshold and back.provenance["what"] == "synthetic"
+
+
+def test_fits_on_a_bound_or_not_stabilised_never_pass():
+    x, good = _synthetic_fits(200, 4)
+    cal = fit_calibration(x, good)
+    perfect = fit_features([0.99, 0.99], [0.99, 0.99], np.zeros(6), False, True, 5.0, 10.0)
+    assert cal.ok(perfect) and cal.why_not_ok(perfect) == ""
+    for at_bound, converged, why in ((True, True, "bound"), (False, False, "stabilised")):
+        f = fit_features([0.99, 0.99], [0.99, 0.99], np.zeros(6), at_bound, converged, 5.0, 10.0)
+        assert not cal.ok(f) and cal.probability(f) == 0.0 and why in cal.why_not_ok(f)
+
+
+def test_unusable_calibration_files_say_why(tmp_path):
+    with pytest.raises(CalibrationError, match="no confidence calibration"):
+        load_calibration(tmp_path / "missing.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"features": ["ncc_min"]}')
+    with pytest.raises(CalibrationError, match="features"):
+        load_calibration(bad)
+    bad.write_text("not json")
+    with pytest.raises(CalibrationError, match="malformed"):
+        load_calibration(bad)
+
+
+def test_calibrated_status_rules():
+    x, good = _synthetic_fits(200, 2)
+    cal = fit_calibration(x, good)
+    perfect = fit_features([0.99, 0.98], [0.99, 0.98], np.zeros(6), False, True, 5.0, 10.0)
+    poor = fit_features([0.5, 0.45], [0.5, 0.45], np.zeros(6), False, True, 5.0, 10.0)
+    assert classify_calibrated(cal, perfect, 0.98)[0] == RegistrationStatus.OK
+    status, message, p = classify_calibrated(cal, poor, 0.45)
+    assert status == RegistrationStatus.LOW_CONFIDENCE and "calibrated P(error < 2 mm)" in message and p < 0.5
+    assert classify_calibrated(cal, poor, 0.1)[0] == RegistrationStatus.FAILED
+
+
+@pytest.fixture(scope="module")
+def scene():
+    m = synthetic_vertebra()
+    views = ap_lat_views(48, 110.0)
+    r = MeshDRRRenderer(views)
+    add_registration_object(r, "v", m.mesh)
+    gt = world_pose((3.0, -2.0, 5.0), (1.0, 2.0, -1.0))
+    init = gt @ pose_vector_to_matrix([2.0, -1.0, 1.5, -4.0, 3.0, 2.0])
+    return m, views, r, r.render("v", gt[None])[0], init
+
+
+def test_smoothing_restores_the_ncc_of_a_correct_fit_on_a_noisy_target(scene):
+    m, views, r, target, init = scene
+    noisy = target + np.random.default_rng(0).normal(0, 1, target.shape) * target.std(axis=(1, 2), keepdims=True)
+    from xdrr_ros.similarity import make_metric
+
+    raw = make_metric("NCC", noisy).score_views(target[None])[0]
+    smooth = make_metric("NCC", smoothed(noisy)).score_views(smoothed(target)[None])[0]
+    assert raw.max() < 0.75 and smooth.min() > 0.9
+
+
+def test_register_applies_a_matching_calibration_only(scene):
+    """A perfect fit is OK under the raw rule; a calibration that trusts nothing makes it LOW_CONFIDENCE,
+    and a calibration for another metric is not applied."""
+    m, views, r, target, init = scene
+    x, good = _synthetic_fits(200, 3)
+    distrust = dataclasses.replace(fit_calibration(x, good), score_threshold=1.01)
+    kw = {"landmarks_local": m.landmarks_local}
+    raw = register(r, "v", views, target, init, RegistrationConfig(seed=1, restarts=0), **kw)
+    assert raw.status == RegistrationStatus.OK
+    cal = register(r, "v", views, target, init, RegistrationConfig(seed=1, restarts=0, calibration=distrust), **kw)
+    assert cal.status == RegistrationStatus.LOW_CONFIDENCE and "calibrated" in cal.message
+    np.testing.assert_allclose(cal.pose, raw.pose)  # the calibration judges, it does not change the fit
+    other = dataclasses.replace(distrust, metric="NGI")
+    res = register(r, "v", views, target, init, RegistrationConfig(seed=1, restarts=0, calibration=other), **kw)
+    assert res.status == RegistrationStatus.OK and res.confidence == raw.confidence
+
+
+def test_shipped_calibration_trusts_a_perfect_fit_and_not_a_wrong_one():
+    cal = load_calibration()
+    assert cal.applies_to("NCC", "rigid") and SHIPPED_CALIBRATION.is_file()
+    assert cal.provenance["test_variants"] and not set(cal.provenance["test_variants"]) & set(
+        cal.provenance["calibration_variants"])
+    perfect = fit_features([0.99, 0.99], [0.99, 0.99], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 5.0, 10.0)
+    wrong = fit_features([0.35, 0.5], [0.4, 0.55], [7.0, 3.0, -2.0, 12.0, 4.0, 1.0], True, False, 5.0, 10.0)
+    assert cal.ok(perfect) and not cal.ok(wrong) and cal.probability(perfect) > cal.probability(wrong)
+
+
+def test_faults_change_the_target_as_documented():
+    rng = np.random.default_rng(0)
+    images = rng.uniform(0, 10, (2, 8, 8)).astype(np.float32)
+    views = ["pa", "lat"]
+    assert fd.faulty_target("none", views, images, rng)[1] is images
+    np.testing.assert_array_equal(fd.faulty_target("wrong_view", views, images, rng)[1], images[::-1])
+    assert not fd.faulty_target("blank", views, images, rng)[1].any()
+    sat = fd.faulty_target("saturated", views, images, rng)[1]
+    np.testing.assert_allclose(sat.max(axis=(1, 2)), 0.4 * images.max(axis=(1, 2)), rtol=1e-6)
+    noisy = fd.faulty_target("noise", views, images, rng)[1]
+    assert 0.7 < (noisy - images).std() / images.std() < 1.3
+    assert fd.faulty_target("wrong_vertebra", views, images, rng, neighbour=("n", 1))[1] == 1
+    other = images + 100.0
+    shifted = fd.faulty_target("shifted_10mm", views, images, rng, shifted=("s", other))[1]
+    np.testing.assert_array_equal(shifted[0], other[0])  # the first view's patch is the shifted crop's
+    np.testing.assert_array_equal(shifted[1], images[1])
+    with pytest.raises(ValueError):
+        fd.faulty_target("gremlins", views, images, rng)
+
+
+def test_rates_count_detections_and_false_alarms():
+    rows = [{"good": g, "status": s, "condition": "oracle", "fault": "none", "features": [0.0] * len(FEATURES)}
+            for g, s in [(True, "OK"), (True, "LOW_CONFIDENCE"), (False, "FAILED"), (False, "OK"),
+                         (False, "LOW_CONFIDENCE")]]
+    r = fd.rates(rows)
+    assert (r["n_good"], r["n_bad"], r["detected"], r["false_alarms"], r["ok_above_2mm"]) == (2, 3, 2, 1, 1)
+    assert r["detection_rate"] == pytest.approx(2 / 3) and r["false_alarm_rate"] == pytest.approx(0.5)

@@ -1,0 +1,92 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""``xdrr evaluate failures``: calibrate the confidence on one set of variants, measure it on another.
+
+``xdrr evaluate failures --seed S --calibration-seed C --variants K --trials N --json OUT
+[--write-calibration PATH|package]``. Cases and rates: :mod:`xdrr_ros.evaluation.failure_detection`. The
+JSON holds the calibration, the rates of the raw (uncalibrated) rule and of the calibrated one on the test
+variants (overall, per condition, per fault) and every case.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from . import failure_detection as fd
+
+DEFAULT_LEVELS = ("T4", "T8", "T11", "L1")
+
+
+def add_arguments(parser):
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed of the test variants (default 0)")
+    parser.add_argument("--calibration-seed", type=int, default=1,
+                        help="evaluation seed of the calibration variants (default 1; must differ from --seed)")
+    parser.add_argument("--variants", type=int, default=2, help="variants per set (default 2)")
+    parser.add_argument("--trials", type=int, default=2, help="random starts per level (default 2)")
+    parser.add_argument("--levels", default=",".join(DEFAULT_LEVELS), help="comma-separated levels")
+    parser.add_argument("--max-false-ok", type=float, default=0.0,
+                        help="share of bad calibration fits allowed to be OK (default 0: none)")
+    parser.add_argument("--json", required=True, help="output JSON path")
+    parser.add_argument("--from-cases", help="refit on the cases of an earlier run's JSON (no registration)")
+    parser.add_argument("--write-calibration", help="write the calibration to PATH ('package': the shipped file)")
+
+
+def _check(args):
+    if args.seed == args.calibration_seed:
+        raise SystemExit("xdrr evaluate failures: --calibration-seed must differ from --seed")
+    if args.variants < 1 or args.trials < 1 or not 0.0 <= args.max_false_ok < 1.0:
+        raise SystemExit("xdrr evaluate failures: --variants, --trials >= 1 and 0 <= --max-false-ok < 1")
+
+
+def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance):
+    """(calibration, document) from the calibration set's and the test set's rows."""
+    from ..registration.calibration import fit_calibration
+
+    cal = fit_calibration(np.array([r["features"] for r in cal_rows]), np.array([r["good"] for r in cal_rows]),
+                          max_false_ok=max_false_ok, provenance=provenance)
+    doc = {"experiment": "failure detection: calibrated confidence vs true landmark error (< 2 mm good)",
+           "calibration": json.loads(cal.to_json()),
+           "calibration_set": {"raw": fd.breakdown(cal_rows), "calibrated": fd.breakdown(cal_rows, cal)},
+           "test_set": {"raw": fd.breakdown(test_rows), "calibrated": fd.breakdown(test_rows, cal)},
+           "cases": {"calibration": cal_rows, "test": test_rows}}
+    return cal, doc
+
+
+def run(args):
+    from ..registration.calibration import SHIPPED_CALIBRATION
+    from ..translation import dataset as ds
+    from ..translation.translator import Translator
+
+    _check(args)
+    out = pathlib.Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()]
+    t0 = time.perf_counter()
+    cal_seeds = ds.evaluation_seeds(args.calibration_seed, args.variants)
+    test_seeds = ds.evaluation_seeds(args.seed, args.variants)
+    if args.from_cases:
+        cases = json.loads(pathlib.Path(args.from_cases).read_text())["cases"]
+        cal_rows, test_rows = cases["calibration"], cases["test"]
+    else:
+        cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed)
+        test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed)
+    translator = Translator()
+    weights = {v: translator.metadata[v].get("exported") for v in translator.metadata}
+    provenance = {"command": "xdrr evaluate failures " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
+        if k in ("seed", "calibration_seed", "variants", "trials", "levels", "max_false_ok")),
+        "calibration_variants": list(cal_seeds), "test_variants": list(test_seeds), "levels": levels,
+        "translator_weights_exported": weights, "date": datetime.date.today().isoformat(),
+        "registered_model": "the variant's ground-truth mesh, rigid NCC (Table III set-up)"}
+    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance)
+    doc["wall_seconds"] = time.perf_counter() - t0
+    out.write_text(json.dumps(doc, indent=1))
+    if args.write_calibration:
+        path = SHIPPED_CALIBRATION if args.write_calibration == "package" else pathlib.Path(args.write_calibration)
+        path.write_text(cal.to_json())
+        print(f"calibration written to {path}")
+    print(json.dumps({k: doc["test_set"][k]["all"] for k in ("raw", "calibrated")}, indent=1))
+    return 0

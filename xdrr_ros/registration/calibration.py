@@ -1,0 +1,183 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Calibrated failure detection: the probability that a fit's landmark RMS is below 2 mm.
+
+Features of a finished fit (:func:`fit_features`, names in :data:`FEATURES`): the minimum and the mean over
+views of the raw-intensity NCC between the final DRR and the target, the gap between the views' NCC, the
+minimum over views of the NCC after both are smoothed (Gaussian, :data:`SMOOTH_SIGMA_PX`: noise lowers the raw
+NCC of a correct fit, not the smoothed one), the largest translation (mm) and rotation (deg) moved from the
+start as a share of the search range, whether a parameter ended on its bound and whether the parameters
+stabilised. :class:`ConfidenceCalibration` scores a fit by the smoothed NCC of its worse view, gates out fits
+on a bound or not stabilised, and maps the score to P(error < 2 mm) by isotonic regression; it is fitted by
+:func:`fit_calibration` on registrations whose true error is known (``xdrr evaluate failures``: good fits
+and injected faults on phantom variants). The OK threshold (:func:`ok_threshold`) lets at most
+``max_false_ok`` of the calibration set's bad fits (error >= 2 mm) pass, midway to the next good fit. A
+logistic model on all the features was tried first and measured worse on held-out variants (it trusted the
+blurred translator outputs' high smoothed NCC; docs/reliability.md, failure detection). A calibration holds
+for the metric and mode it was fitted on (:meth:`applies_to`); :func:`load_calibration` reads the shipped
+one (``calibration.json`` beside this module) or a file.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+FEATURES = ("ncc_min", "ncc_mean", "ncc_gap", "smoothed_ncc_min", "translation_share", "rotation_share",
+            "at_bound", "converged")
+SMOOTH_SIGMA_PX = 2.0
+SCORE_FEATURE = "smoothed_ncc_min"
+SHIPPED_CALIBRATION = pathlib.Path(__file__).with_name("calibration.json")
+
+
+class CalibrationError(ValueError):
+    """A calibration file that is missing or malformed."""
+
+
+def smoothed(images, sigma=SMOOTH_SIGMA_PX):
+    """Images (..., H, W) blurred by a Gaussian of ``sigma`` px (float32)."""
+    import cv2
+
+    a = np.asarray(images, np.float32)
+    flat = a.reshape(-1, *a.shape[-2:])
+    return np.stack([cv2.GaussianBlur(im, (0, 0), sigma) for im in flat]).reshape(a.shape)
+
+
+def fit_features(ncc_per_view, smoothed_ncc_per_view, parameters, at_bound, converged, translation_range_mm,
+                 rotation_range_deg):
+    """Feature vector (len(FEATURES),) of a fit; ``parameters`` = dv (t mm, r deg, ...)."""
+    ncc = np.nan_to_num(np.asarray(ncc_per_view, float), nan=-1.0)
+    ncc_s = np.nan_to_num(np.asarray(smoothed_ncc_per_view, float), nan=-1.0)
+    dv = np.asarray(parameters, float)
+    t_share = float(np.abs(dv[:3]).max()) / translation_range_mm if dv.size >= 3 else 0.0
+    r_share = float(np.abs(dv[3:6]).max()) / rotation_range_deg if dv.size >= 6 else 0.0
+    return np.array([ncc.min(), ncc.mean(), ncc.max() - ncc.min(), ncc_s.min(), t_share, r_share,
+                     float(bool(at_bound)), float(bool(converged))])
+
+
+def result_features(result, translation_range_mm, rotation_range_deg):
+    """:func:`fit_features` of a :class:`~xdrr_ros.registration.result.RegistrationResult` (a fit that never
+    ran, e.g. FAILED on a blank target, has NCC -1 everywhere)."""
+    none = [-1.0, -1.0]
+    return fit_features(result.ncc_per_view if len(result.ncc_per_view) else none,
+                        result.smoothed_ncc_per_view if len(result.smoothed_ncc_per_view) else none,
+                        result.parameters, result.at_bound, result.converged, translation_range_mm,
+                        rotation_range_deg)
+
+
+@dataclass(frozen=True)
+class ConfidenceCalibration:
+    """P(error < 2 mm) of a fit from its score (the smoothed NCC of the worse view) with the OK threshold.
+
+    A fit that ended on a bound or did not stabilise gets probability 0 (gated out). Otherwise the
+    probability is the isotonic (non-decreasing) regression of 'good' on the score over the calibration fits
+    (``knots``: score -> probability, linear in between); OK needs ``score >= score_threshold``."""
+
+    knots_score: tuple
+    knots_probability: tuple
+    score_threshold: float
+    metric: str = "NCC"
+    mode: str = "rigid"
+    features: tuple = FEATURES
+    provenance: dict = field(default_factory=dict)
+
+    def _columns(self, features):
+        f = np.atleast_2d(np.asarray(features, float))
+        score = f[:, FEATURES.index(SCORE_FEATURE)]
+        gated = (f[:, FEATURES.index("at_bound")] > 0.5) | (f[:, FEATURES.index("converged")] < 0.5)
+        return score, gated
+
+    def probability(self, features):
+        """P(error < 2 mm) of feature vectors (n, F) -> (n,), or (F,) -> float."""
+        score, gated = self._columns(features)
+        p = np.where(gated, 0.0, np.interp(score, self.knots_score, self.knots_probability))
+        return float(p[0]) if np.ndim(features) == 1 else p
+
+    def ok(self, features):
+        """True where a fit passes: not gated out and its score at least the threshold."""
+        score, gated = self._columns(features)
+        ok = ~gated & (score >= self.score_threshold)
+        return bool(ok[0]) if np.ndim(features) == 1 else ok
+
+    def why_not_ok(self, features):
+        """Why a fit (F,) does not pass ('' when it does)."""
+        f = dict(zip(FEATURES, np.asarray(features, float)))
+        problems = ["parameter(s) at the search bound"] if f["at_bound"] > 0.5 else []
+        problems += ["evaluation cap reached before the parameters stabilised"] if f["converged"] < 0.5 else []
+        if f[SCORE_FEATURE] < self.score_threshold:
+            problems.append(f"smoothed NCC {f[SCORE_FEATURE]:.3f} < {self.score_threshold:.3f}")
+        return (f"calibrated P(error < 2 mm) {self.probability(features):.2f}: " + "; ".join(problems)
+                if problems else "")
+
+    def applies_to(self, metric, mode):
+        """True when fitted for this metric and registration mode."""
+        return metric.upper() == self.metric.upper() and mode == self.mode
+
+    def to_json(self):
+        """The calibration as a JSON string."""
+        return json.dumps(asdict(self), indent=1)
+
+    @classmethod
+    def from_json(cls, text):
+        """Inverse of :meth:`to_json`."""
+        d = json.loads(text)
+        if tuple(d.get("features", ())) != FEATURES:
+            raise CalibrationError(f"calibration features {d.get('features')} are not {list(FEATURES)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def isotonic(x, y):
+    """Knots (x, p) of the non-decreasing least-squares fit of y on x (pool adjacent violators)."""
+    order = np.argsort(x, kind="stable")
+    xs, ys = np.asarray(x, float)[order], np.asarray(y, float)[order]
+    blocks = []  # [sum y, count, first x, last x]
+    for xi, yi in zip(xs, ys):
+        blocks.append([yi, 1, xi, xi])
+        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] > blocks[-1][0] / blocks[-1][1]:
+            s, n, _, hi = blocks.pop()
+            blocks[-1][0] += s
+            blocks[-1][1] += n
+            blocks[-1][3] = hi
+    kx = [v for b in blocks for v in (b[2], b[3])]
+    kp = [b[0] / b[1] for b in blocks for _ in range(2)]
+    return np.array(kx), np.array(kp)
+
+
+def ok_threshold(scores, good, max_false_ok):
+    """The OK threshold on ``scores``: at most ``max_false_ok`` of the bad fits (``good == False``) at or above
+    it, placed midway between the highest bad score that must be excluded and the next good score above it
+    (the widest margin for unseen fits either way). Scores of gated fits may be -inf."""
+    s, good = np.asarray(scores, float), np.asarray(good, bool)
+    bad = np.sort(s[~good])[::-1]
+    allowed = int(np.floor(max_false_ok * len(bad)))
+    if len(bad) == 0 or allowed >= len(bad) or not np.isfinite(bad[allowed]):
+        return float(np.min(s[np.isfinite(s)])) if np.isfinite(s).any() else 0.0
+    limit = bad[allowed]  # above it at most `allowed` bad fits remain
+    above = s[good & (s > limit)]
+    return float(0.5 * (limit + above.min())) if above.size else float(np.nextafter(limit, np.inf))
+
+
+def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid", provenance=None):
+    """A :class:`ConfidenceCalibration` from features (n, F) and truth (error < 2 mm) of n fits."""
+    x, y = np.asarray(features, float), np.asarray(good, bool)
+    if x.ndim != 2 or x.shape[1] != len(FEATURES) or len(x) != len(y) or len(x) < 2:
+        raise ValueError(f"need features (n >= 2, {len(FEATURES)}) and n labels, got {x.shape}, {y.shape}")
+    probe = ConfidenceCalibration((0.0, 1.0), (0.0, 1.0), 0.0)
+    score, gated = probe._columns(x)
+    kx, kp = isotonic(score[~gated], y[~gated]) if (~gated).any() else (np.array([0.0, 1.0]), np.zeros(2))
+    thr = ok_threshold(np.where(gated, -np.inf, score), y, max_false_ok)
+    info = {"max_false_ok": max_false_ok, "n": len(x), "n_good": int(y.sum()), "n_gated": int(gated.sum())}
+    return ConfidenceCalibration(tuple(kx), tuple(kp), thr, metric, mode, FEATURES,
+                                 {**(provenance or {}), **info})
+
+
+def load_calibration(path=None):
+    """The calibration in ``path`` (default: the shipped one); :class:`CalibrationError` when unusable."""
+    path = pathlib.Path(path) if path else SHIPPED_CALIBRATION
+    try:
+        return ConfidenceCalibration.from_json(path.read_text())
+    except OSError as exc:
+        raise CalibrationError(f"no confidence calibration at {path}: {exc.strerror}") from None
+    except (ValueError, TypeError, KeyError) as exc:
+        raise CalibrationError(f"confidence calibration {path} is malformed: {exc}") from None
