@@ -195,7 +195,8 @@ def test_bundled_bag_replayed_and_rerecorded_across_processes(tmp_path):
             rec.kill()
     assert rec.returncode == 0, stdout
     original = read_with_rosbags(ROOT / "bags" / "phantom_seed7")
-    copy = [m for m in read_with_rosbags(out) if not m[0].startswith(("/rosout", "/parameter_events"))]
+    # (the recorder also records the graph's own topics and its own health on /diagnostics)
+    copy = [m for m in read_with_rosbags(out) if not m[0].startswith(("/rosout", "/parameter_events", "/diagnostics"))]
     assert sorted((t, ty) for t, ty, _, _ in copy) == sorted((t, ty) for t, ty, _, _ in original)
     images = [m for t, _, _, m in copy if t == "/xray/pa/image"]
     assert images[0].encoding == "mono16" and images[0].width == 1024

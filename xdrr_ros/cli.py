@@ -28,6 +28,7 @@ COMMANDS = {
     ("session",): ("xdrr_ros.nodes.session", "the main job through the ROS nodes: replay, translate, register, record"),
     ("record",): ("xdrr_ros.nodes.mcap_recorder", "record topics to a rosbag2-compatible MCAP bag"),
     ("bag", "phantom"): ("xdrr_ros.nodes.phantom_bag", "write a phantom session as a bag"),
+    ("bag", "recover"): ("xdrr_ros.nodes.mcap_recover", "finalised bag from the intact chunks of a killed recording"),
     ("replay",): ("xdrr_ros.nodes.mcap_replay", "replay an MCAP bag with recorded QoS and timing, /clock"),
 }
 

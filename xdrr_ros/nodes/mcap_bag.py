@@ -144,8 +144,28 @@ def qos_from_dicts(dicts):
                       liveliness_lease_duration=dur(d.get("liveliness_lease_duration")))
 
 
+def bag_file(path) -> pathlib.Path:
+    """A bag folder (its metadata.yaml's first file, else its only .mcap) or an .mcap file -> the file."""
+    p = pathlib.Path(path)
+    if p.is_dir():
+        meta = p / "metadata.yaml"
+        if meta.exists():
+            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            return p / info["relative_file_paths"][0]
+        files = sorted(p.glob("*.mcap"))
+        if not files:
+            raise FileNotFoundError(f"no .mcap file in {p}")
+        return files[0]
+    if not p.exists():
+        raise FileNotFoundError(f"no bag at {p}")
+    return p
+
+
 class BagWriter:
-    """Writes one rosbag2 MCAP bag folder; :meth:`close` writes the summary and ``metadata.yaml``."""
+    """Writes one rosbag2 MCAP bag folder; :meth:`close` writes the summary and ``metadata.yaml``.
+
+    A chunk is written when it exceeds ``chunk_size`` bytes and at every :meth:`flush`; what is written
+    survives a killed process (the page cache keeps it; no fsync) and ``xdrr bag recover`` reads it back."""
 
     def __init__(self, folder, compression: str = "zstd", chunk_size: int = 1 << 20):
         from mcap.writer import CompressionType, Writer
@@ -157,26 +177,38 @@ class BagWriter:
         self.path = self.folder / f"{self.folder.name}_0.mcap"
         self.compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                             "none": CompressionType.NONE}[compression]
-        self._writer = Writer(str(self.path), chunk_size=chunk_size, compression=self.compression)
+        self._file = open(self.path, "wb")
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=self.compression)
         self._writer.start(profile="ros2", library="xdrr_ros mcap_recorder")
+        self._file.flush()  # the header is on disk before the first message: a killed recorder leaves an MCAP
         self._schemas, self.topics = {}, {}   # type -> schema id; topic -> dict(type, channel, qos, count)
         self.first_ns, self.last_ns = None, None
+        self.unflushed = 0  # messages in the open chunk (lost if the process is killed now)
         self.closed = False
 
     def add_topic(self, topic: str, type_name: str, qos_profiles=()) -> None:
         """Register a topic (once) with its type and the publishers' QoS profiles."""
         if topic in self.topics:
             return
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding="ros2msg", data=full_definition(type_name).encode())
         qos = qos_dicts(qos_profiles)
         metadata = {"offered_qos_profiles": yaml.safe_dump(qos, default_flow_style=False, sort_keys=False).strip()
                     if qos else "", "topic_type_hash": type_hash(type_name)}
+        self.add_recorded_topic(topic, type_name, full_definition(type_name).encode(), metadata)
+
+    def add_recorded_topic(self, topic: str, type_name: str, definition: bytes, metadata: dict) -> None:
+        """Register a topic (once) with a schema and channel metadata as recorded (``offered_qos_profiles``
+        YAML, ``topic_type_hash``), e.g. read back from another bag."""
+        if topic in self.topics:
+            return
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(name=type_name, encoding="ros2msg",
+                                                                    data=definition)
+        metadata = dict(metadata)
         channel = self._writer.register_channel(topic=topic, message_encoding="cdr",
                                                 schema_id=self._schemas[type_name], metadata=metadata)
+        qos = yaml.safe_load(metadata.get("offered_qos_profiles") or "[]") or []
         self.topics[topic] = {"type": type_name, "channel": channel, "qos": qos, "count": 0,
-                              "hash": metadata["topic_type_hash"]}
+                              "hash": metadata.get("topic_type_hash", "")}
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one serialized (CDR) message of a registered topic."""
@@ -185,6 +217,7 @@ class BagWriter:
                                  publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
                                  sequence=t["count"])
         t["count"] += 1
+        self.unflushed += 1
         self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
         self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
 
@@ -193,13 +226,32 @@ class BagWriter:
         """Messages written so far."""
         return sum(t["count"] for t in self.topics.values())
 
+    def flush(self) -> None:
+        """Write the open chunk (if it holds messages) and flush the file: what was written survives a kill."""
+        if self.unflushed and not self.closed:
+            self._writer.flush()
+            self.unflushed = 0
+
     def close(self) -> None:
         """Finish the MCAP (summary, Statistics) and write ``metadata.yaml``; idempotent."""
         if self.closed:
             return
         self.closed = True
-        self._writer.finish()
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+        self.unflushed = 0
         (self.folder / "metadata.yaml").write_text(yaml.safe_dump(self.metadata(), sort_keys=False))
+
+    def abandon(self) -> None:
+        """Close the file as it is, unfinalised (after a write error): its complete chunks stay recoverable."""
+        if not self.closed:
+            self.closed = True
+            try:
+                self._file.close()
+            except OSError:
+                pass  # the buffered tail could not be written either: the complete chunks are what is kept
 
     def metadata(self) -> dict:
         """The rosbag2 ``metadata.yaml`` content (version 9)."""

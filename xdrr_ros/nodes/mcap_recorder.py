@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import datetime
 import importlib
+import pathlib
 import sys
 import threading
 import time
@@ -23,6 +24,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from . import diagnostics as diag
 from .mcap_bag import BagWriter
 from .node_base import declare
 
@@ -50,7 +52,11 @@ def default_output() -> str:
 
 
 class McapRecorder(Node):
-    """Subscribes to the discovered topics and writes every message to the bag."""
+    """Subscribes to the discovered topics and writes every message to the bag.
+
+    A bag that cannot be created or written (unwritable folder, full disk) is an ERROR log and an ERROR on
+    ``/diagnostics``, never an exception out of the executor: the node stays up, records nothing more, and
+    ``failed`` holds the reason (the complete chunks already written are readable with ``xdrr bag recover``)."""
 
     def __init__(self, node_name: str = "mcap_recorder", **kwargs):
         super().__init__(node_name, **kwargs)
@@ -59,18 +65,39 @@ class McapRecorder(Node):
         declare(self, "exclude", DEFAULT_EXCLUDE, "topics never recorded")
         declare(self, "discovery_period", 0.5, "seconds between topic discoveries", 0.05, 60.0)
         declare(self, "compression", "zstd", "MCAP chunk compression", choices=("zstd", "lz4", "none"))
-        output = self.get_parameter("output").value or default_output()
-        self.bag = BagWriter(output, self.get_parameter("compression").value)
+        declare(self, "chunk_size", 1 << 20, "bytes after which a chunk is written", 1024, 1 << 30)
+        declare(self, "max_chunk_duration", 1.0, "seconds after which the open chunk is written and the file "
+                "flushed: at most this much of the recording is lost if the process is killed", 0.01, 3600.0)
+        self.diagnostics = diag.DiagnosticsPublisher(self)
+        self.path = pathlib.Path(self.get_parameter("output").value or default_output())
+        self.failed = None  # why recording stopped (the bag could not be created or written)
+        self.bag = None
+        self._lock = threading.Lock()  # a write in an executor thread vs flush / close()
+        try:
+            self.bag = BagWriter(self.path, self.get_parameter("compression").value,
+                                 int(self.get_parameter("chunk_size").value))
+            self.path = self.bag.path
+        except OSError as e:
+            self._fail(f"cannot create the bag {self.path}: {e}")
         self._subs = {}
-        self._lock = threading.Lock()  # a write in an executor thread vs close() at shutdown
         self._only = {t for t in self.get_parameter("topics").value if t}
         self._exclude = set(self.get_parameter("exclude").value)
         self._timer = self.create_timer(float(self.get_parameter("discovery_period").value), self.discover)
-        self.get_logger().info(f"recording to {self.bag.path}")
-        self.discover()
+        self.create_timer(float(self.get_parameter("max_chunk_duration").value), self.flush)
+        if self.bag is not None:
+            self.get_logger().info(f"recording to {self.bag.path}")
+            self.diagnostics.set(diag.OK, f"recording to {self.bag.path}")
+            self.discover()
+
+    @property
+    def message_count(self) -> int:
+        """Messages written to the bag so far."""
+        return 0 if self.bag is None else self.bag.message_count
 
     def discover(self):
         """Subscribe to topics not yet recorded."""
+        if self.failed:
+            return
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in self._exclude or (self._only and topic not in self._only):
                 continue
@@ -80,7 +107,8 @@ class McapRecorder(Node):
                 continue  # subscribers only: nothing to record yet
             try:
                 cls = message_class(type_name)
-                self.bag.add_topic(topic, type_name, offered)
+                with self._lock:
+                    self.bag.add_topic(topic, type_name, offered)
             except (ImportError, AttributeError, OSError, ValueError, StopIteration) as e:
                 self.get_logger().error(f"cannot record {topic} ({type_name}): {e}")
                 self._exclude.add(topic)
@@ -95,15 +123,45 @@ class McapRecorder(Node):
 
     def _on_message(self, topic, data):
         with self._lock:
-            if not self.bag.closed:
+            if self.failed or self.bag.closed:
+                return
+            try:
                 self.bag.write(topic, data, self.get_clock().now().nanoseconds)
+            except OSError as e:
+                self._write_failed(e)
+
+    def flush(self):
+        """Write the open chunk to the file (every ``max_chunk_duration`` seconds)."""
+        with self._lock:
+            if self.failed or self.bag is None or self.bag.closed:
+                return
+            try:
+                self.bag.flush()
+            except OSError as e:
+                self._write_failed(e)
+
+    def _write_failed(self, error):
+        """(lock held) Stop recording after a write error; the file is left unfinalised."""
+        self.bag.abandon()
+        self._fail(f"writing {self.bag.path} failed after {self.bag.message_count} messages ({error}); recording "
+                   f"stopped, the node keeps running; `xdrr bag recover {self.bag.folder}` reads the complete "
+                   f"chunks")
+
+    def _fail(self, reason):
+        self.failed = reason
+        self.get_logger().error(reason)
+        self.diagnostics.set(diag.ERROR, reason, {"output": self.path})
 
     def close(self):
         """Finalise the bag (idempotent) and print the count."""
         with self._lock:
-            if self.bag.closed:
+            if self.bag is None or self.bag.closed:
                 return
-            self.bag.close()
+            try:
+                self.bag.close()
+            except OSError as e:
+                self._write_failed(e)
+                return
         counts = ", ".join(f"{k}: {t['count']}" for k, t in self.bag.topics.items())
         print(f"mcap_recorder: recorded {self.bag.message_count} messages to {self.bag.path} ({counts})",
               flush=True)
@@ -127,7 +185,7 @@ def run(args):
 def record_until_signal(args=None, drain_s: float = 1.0):
     """Spin the recorder until SIGINT / SIGTERM, then take what the subscriptions already hold (up to
     ``drain_s`` seconds, until idle), finalise the bag and shut down: every message the recorder's readers
-    received before the signal is in the file. Returns 0."""
+    received before the signal is in the file. Returns 0, or 1 when recording failed (the reason printed)."""
     import signal
 
     import rclpy
@@ -146,8 +204,8 @@ def record_until_signal(args=None, drain_s: float = 1.0):
             ex.spin_once(timeout_sec=0.1)
         node.stop_discovery()
         before, deadline = -1, time.monotonic() + drain_s
-        while node.bag.message_count != before and time.monotonic() < deadline:
-            before = node.bag.message_count
+        while node.message_count != before and time.monotonic() < deadline:
+            before = node.message_count
             for _ in range(100):
                 ex.spin_once(timeout_sec=0.01)
         ex.shutdown()
@@ -158,6 +216,9 @@ def record_until_signal(args=None, drain_s: float = 1.0):
         for s, h in previous.items():
             signal.signal(s, h)
         rclpy.try_shutdown()
+    if node is not None and node.failed:
+        print(f"mcap_recorder: error: {node.failed}", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 

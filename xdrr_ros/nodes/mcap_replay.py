@@ -1,6 +1,12 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """``mcap_replay``: republishes a recorded MCAP bag with its recorded QoS and original timing.
 
+The file is checked first (:mod:`.mcap_intact`: every chunk's CRC and decompression, front to back). A
+truncated, unfinalised (recorder killed) or damaged file is replayed up to its first bad record, in file
+order, with an ERROR naming the byte offset where reading stops (logged at the start and with the final
+count); a file with no readable channel (not an MCAP, damaged from the start) is a :class:`BagError`
+(``xdrr replay`` prints it and exits 1, no traceback).
+
 One publisher per channel, with the first offered QoS profile stored in the channel metadata (RELIABLE /
 TRANSIENT_LOCAL kept: latched topics such as the initial models stay latched); the recorded serialized
 bytes are published as they are. Messages go out in ``log_time`` order, paced by a steady clock:
@@ -16,7 +22,6 @@ before the first message.
 """
 from __future__ import annotations
 
-import pathlib
 import sys
 import threading
 import time
@@ -26,26 +31,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from .mcap_bag import qos_from_dicts
+from .mcap_bag import bag_file, qos_from_dicts
+from .mcap_intact import BagError, IntactReader
 from .mcap_recorder import message_class
 from .node_base import declare, run_node
-
-
-def bag_file(path) -> pathlib.Path:
-    """A bag folder (its metadata.yaml's first file, else its only .mcap) or an .mcap file -> the file."""
-    p = pathlib.Path(path)
-    if p.is_dir():
-        meta = p / "metadata.yaml"
-        if meta.exists():
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            return p / info["relative_file_paths"][0]
-        files = sorted(p.glob("*.mcap"))
-        if not files:
-            raise FileNotFoundError(f"no .mcap file in {p}")
-        return files[0]
-    if not p.exists():
-        raise FileNotFoundError(f"no bag at {p}")
-    return p
 
 
 def _channel_qos(channel):
@@ -71,6 +60,7 @@ class McapReplay(Node):
         declare(self, "clock_period", 0.05, "seconds between /clock messages", 0.001, 10.0)
         declare(self, "topics", [""], "topics to replay (empty = all)")
         self.path = bag_file(self.get_parameter("bag").value)
+        self._check_file()
         self.published = 0
         self.finished = threading.Event()
         self._stop = threading.Event()
@@ -83,18 +73,33 @@ class McapReplay(Node):
         self._thread = threading.Thread(target=self._play, name="mcap_replay", daemon=True)
         self._thread.start()
 
-    def _create_publishers(self):
-        from mcap.reader import make_reader
+    def _check_file(self):
+        """Read the file once: its channels and where (if anywhere) it stops being readable (``damage``)."""
+        scan = IntactReader(self.path)
+        count = scan.read_all()
+        self.damage, self._channels, self._schemas = scan.stop, scan.channels, scan.schemas
+        if not scan.channels:
+            raise BagError(f"{self.path}: no readable channel ({scan.stop})")
+        if self.damage is not None:
+            self.get_logger().error(f"{self.path} is {self.damage}; replaying the {count} messages before it "
+                                    f"(file order)")
 
+    def _create_publishers(self):
         only = {t for t in self.get_parameter("topics").value if t}
-        with open(self.path, "rb") as f:
-            summary = make_reader(f).get_summary()
-        for ch in summary.channels.values():
+        for ch in self._channels.values():
             if only and ch.topic not in only:
                 continue
-            schema = summary.schemas[ch.schema_id]
+            schema = self._schemas[ch.schema_id]
             self._pubs[ch.id] = self.create_publisher(message_class(schema.name), ch.topic, _channel_qos(ch))
         self.get_logger().info(f"replaying {self.path}: {len(self._pubs)} topics")
+
+    def _messages(self, f):
+        """(channel, message) in log-time order from a sound file, else the intact part in file order."""
+        from mcap.reader import make_reader
+
+        if self.damage is None:
+            return ((c, m) for _, c, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=True))
+        return IntactReader(self.path).messages()
 
     def _publish_clock(self):
         if self._bag_time is not None and self._clock_pub is not None:
@@ -109,22 +114,24 @@ class McapReplay(Node):
                 return
         if self._stop.wait(float(self.get_parameter("delay").value)):
             return
-        while not self._stop.is_set():
-            self._play_once()
-            if not self.get_parameter("loop").value:
-                break
+        try:
+            while not self._stop.is_set():
+                self._play_once()
+                if not self.get_parameter("loop").value:
+                    break
+        except Exception as e:  # noqa: BLE001 - the file changed or broke under the replay: stop, no crash
+            self.get_logger().error(f"replay of {self.path} stopped: {type(e).__name__}: {e}")
         self._wait_for_acks(5.0)
         self.finished.set()
-        self.get_logger().info(f"replay finished: {self.published} messages published")
+        stopped = "" if self.damage is None else f"; stopped where the file is {self.damage}"
+        self.get_logger().info(f"replay finished: {self.published} messages published{stopped}")
 
     def _play_once(self):
-        from mcap.reader import make_reader
-
         rate = float(self.get_parameter("rate").value)
         offset_ns = int(float(self.get_parameter("start_offset").value) * 1e9)
         start_wall, first = time.monotonic(), None
         with open(self.path, "rb") as f:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            for channel, message in self._messages(f):
                 if channel.id not in self._pubs:
                     continue
                 first = message.log_time if first is None else first
@@ -170,18 +177,29 @@ def add_arguments(parser):
                              "processes take a few seconds to discover the replay; 0 = do not wait)")
 
 
-def run(args):
-    """``xdrr replay``: the replay until it ends (or SIGINT / SIGTERM when looping)."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+def _replay_node(args):
     from rclpy.parameter import Parameter
 
-    rclpy.init()
-    node = McapReplay(parameter_overrides=[
+    return McapReplay(parameter_overrides=[
         Parameter("bag", value=str(args.bag)), Parameter("rate", value=float(args.rate)),
         Parameter("loop", value=bool(args.loop)), Parameter("start_offset", value=float(args.start_offset)),
         Parameter("clock", value=not args.no_clock), Parameter("delay", value=float(args.delay)),
         Parameter("wait_for_subscribers", value=float(args.wait_for_subscribers))])
+
+
+def run(args):
+    """``xdrr replay``: the replay until it ends (or SIGINT / SIGTERM when looping); 1 when the bag cannot be
+    read at all."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init()
+    try:
+        node = _replay_node(args)
+    except (BagError, OSError) as e:
+        print(f"xdrr replay: error: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -197,8 +215,12 @@ def run(args):
 
 
 def main(args=None):
-    """Console script ``mcap_replay`` (runs until SIGINT / SIGTERM)."""
-    return run_node(McapReplay, args, threads=2)
+    """Console script ``mcap_replay`` (runs until SIGINT / SIGTERM; 1 when the bag cannot be read at all)."""
+    try:
+        return run_node(McapReplay, args, threads=2)
+    except (BagError, OSError) as e:
+        print(f"mcap_replay: error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

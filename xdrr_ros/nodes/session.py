@@ -35,7 +35,7 @@ def add_arguments(parser):
 def _pairs_in(bag):
     import yaml
 
-    from .mcap_replay import bag_file
+    from .mcap_bag import bag_file
 
     meta = pathlib.Path(bag_file(bag)).parent / "metadata.yaml"
     info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
@@ -202,7 +202,7 @@ def run(args):
         _spin(nodes, pairs, args.timeout)
         _stop_processes(procs)
         monitor = nodes["monitor"]
-        summary = _report(out, monitor, nodes["recorder"].bag, time.perf_counter() - t0)
+        summary = _report(out, monitor, nodes["recorder"], time.perf_counter() - t0)
         for n in nodes.values():
             n.destroy_node()
     finally:
@@ -211,7 +211,7 @@ def run(args):
     return 0 if summary["pairs_registered"] == pairs else 1
 
 
-def _report(out, monitor, bag, wall_s):
+def _report(out, monitor, recorder, wall_s):
     truth = monitor.truth_landmarks_mm()
     pairs = []
     for stamp, (_, msg) in sorted(monitor.results.items()):
@@ -234,8 +234,11 @@ def _report(out, monitor, bag, wall_s):
                "kyphosis_t4_t12_deg": float(np.degrees(sp.kyphosis_t4_t12)),
                "lordosis_deg": float(np.degrees(sp.lordosis))} for st, (_, sp) in sorted(monitor.spines.items())]
     summary = {"pairs_registered": len(pairs), "pairs": pairs, "latency": lat, "spines": spines, "wall_s": wall_s,
-               "recording": str(bag.path), "recorded_messages": bag.message_count, "pictures": pictures}
+               "recording": str(recorder.path), "recorded_messages": recorder.message_count,
+               "recording_error": recorder.failed, "pictures": pictures}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    print(f"recorded {bag.message_count} messages to {bag.path}; wrote {out}/summary.json "
+    if recorder.failed:
+        print(f"recording failed: {recorder.failed}")
+    print(f"recorded {recorder.message_count} messages to {recorder.path}; wrote {out}/summary.json "
           f"{' '.join(pictures)}; wall time {wall_s:.1f} s")
     return summary
