@@ -127,6 +127,12 @@ def test_recorder_signal_leaves_every_received_message(tmp_path, rclpy_context, 
     stamps = [m.header.stamp.sec for _, _, _, m in got]
     assert len(got) == n and stamps == list(range(n))   # every received message, in order, nothing lost
     assert n >= 30, f"only {n} of the 30 messages published before the signal"
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with open(out / "rec_0.mcap", "rb") as f:
+        from mcap.reader import make_reader
+
+        statistics = make_reader(f).get_summary().statistics
+    assert meta["message_count"] == statistics.message_count == n   # counted the same everywhere
 
 
 @pytest.fixture
