@@ -9,8 +9,13 @@ node's clock). On SIGINT / SIGTERM it stops discovering, takes what its subscrip
 1 s), and finalises the bag (summary with Statistics, ``metadata.yaml``), so every message received before
 the signal is in the file; the last line printed says how many.
 
+Chunks are written when they exceed ``chunk_size`` bytes and every ``max_chunk_duration`` seconds (the file
+flushed): a recorder killed with SIGKILL loses at most the last ``max_chunk_duration`` seconds (default 1 s);
+``xdrr bag recover`` makes a finalised bag of the rest. A bag that cannot be created or written (unwritable
+folder, full disk) is an ERROR (log + ``/diagnostics``); the node keeps running and records nothing more.
+
     mcap_recorder --ros-args -p output:=runs/session1
-    xdrr record --output runs/session1 [--topics /xdrr/vertebra_poses /tf]
+    xdrr record --output runs/session1 [--topics /xdrr/vertebra_poses /tf] [--max-chunk-duration 1.0]
 """
 from __future__ import annotations
 
@@ -172,11 +177,15 @@ def add_arguments(parser):
     parser.add_argument("--output", default="", help="bag folder (default runs/<UTC timestamp>/bag)")
     parser.add_argument("--topics", nargs="*", default=[], help="topics to record (default all)")
     parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
+    parser.add_argument("--chunk-size", type=int, default=1 << 20, help="bytes after which a chunk is written")
+    parser.add_argument("--max-chunk-duration", type=float, default=1.0,
+                        help="seconds after which the open chunk is written: at most this much is lost on SIGKILL")
 
 
 def run(args):
     """``xdrr record``: the recorder until SIGINT / SIGTERM."""
-    ros_args = ["xdrr", "--ros-args", "-p", f"output:={args.output}", "-p", f"compression:={args.compression}"]
+    ros_args = ["xdrr", "--ros-args", "-p", f"output:={args.output}", "-p", f"compression:={args.compression}",
+                "-p", f"chunk_size:={args.chunk_size}", "-p", f"max_chunk_duration:={float(args.max_chunk_duration)}"]
     if args.topics:
         ros_args += ["-p", f"topics:=[{','.join(args.topics)}]"]
     return record_until_signal(ros_args)
