@@ -226,6 +226,7 @@ def test_recorder_disk_full_is_an_error_not_a_crash(tmp_path, rclpy_context):
             rec.destroy_node()
             side.node.destroy_node()
         r = recover(small / "bag", tmp_path / "recovered")
+    print(f"disk full: {rec.message_count} of 40 written before the error, {r['messages']} recovered")
     assert 5 <= r["messages"] < 40 and r["stop"] is not None
     assert _stamps(tmp_path / "recovered") == list(range(r["messages"]))
 
