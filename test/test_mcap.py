@@ -93,21 +93,31 @@ def test_bag_reads_back_with_rosbags_and_mcap(tmp_path):
     assert meta["duration"]["nanoseconds"] == 400_000_000
 
 
+def start_recorder(out, topic, *params):
+    """``mcap_recorder`` as its own process recording ``topic`` into the bag folder ``out``."""
+    args = sum((["-p", p] for p in [f"output:={out}", f"topics:=[{topic}]", "discovery_period:=0.1", *params]), [])
+    return subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.mcap_recorder", "--ros-args", *args], cwd=ROOT,
+                            env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def wait_subscribed(pub, timeout=20.0):
+    """Until the recorder's subscription matches ``pub``."""
+    deadline = time.monotonic() + timeout
+    while not pub.get_subscription_count() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert pub.get_subscription_count(), "the recorder never subscribed"
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_signal_leaves_every_received_message(tmp_path, rclpy_context, sig):
     out = tmp_path / "rec"
-    proc = subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.mcap_recorder", "--ros-args", "-p",
-                             f"output:={out}", "-p", "topics:=[/sig_test]", "-p", "discovery_period:=0.1"],
-                            cwd=ROOT, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = start_recorder(out, "/sig_test")
     import rclpy
 
     node = rclpy.create_node("sig_source", context=rclpy_context)
     pub = node.create_publisher(PoseArray, "/sig_test", result_qos())
     try:
-        deadline = time.monotonic() + 20.0
-        while not pub.get_subscription_count() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert pub.get_subscription_count(), "the recorder never subscribed"
+        wait_subscribed(pub)
         sent = 0
         for i in range(60):                        # 30 before the signal, 30 after (mid-run)
             pub.publish(pose_array(i))

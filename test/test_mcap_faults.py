@@ -25,7 +25,7 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from test_mcap import pose_array, read_with_rosbags
+from test_mcap import pose_array, read_with_rosbags, start_recorder, wait_subscribed
 
 from xdrr_ros.nodes.mcap_bag import BagWriter
 from xdrr_ros.nodes.mcap_intact import BagError, IntactReader
@@ -95,17 +95,11 @@ def test_recorder_sigkill_loses_at_most_the_open_chunk(tmp_path, rclpy_context):
     import rclpy
 
     out = tmp_path / "rec"
-    proc = subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.mcap_recorder", "--ros-args", "-p",
-                             f"output:={out}", "-p", "topics:=[/kill_test]", "-p", "discovery_period:=0.1",
-                             "-p", "max_chunk_duration:=0.2"], cwd=ROOT, env=child_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = start_recorder(out, "/kill_test", "max_chunk_duration:=0.2")
     node = rclpy.create_node("kill_source", context=rclpy_context)
     pub = node.create_publisher(PoseArray, "/kill_test", result_qos())
     try:
-        deadline = time.monotonic() + 20.0
-        while not pub.get_subscription_count() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert pub.get_subscription_count(), "the recorder never subscribed"
+        wait_subscribed(pub)
         for i in range(40):
             pub.publish(pose_array(i))
             time.sleep(0.005)
@@ -253,9 +247,9 @@ def test_replay_plays_the_intact_part_and_names_the_offset(tmp_path, rclpy_conte
     bag, before, offset = _damaged(tmp_path, chunked_bag, kind)
     sink = rclpy.create_node("damaged_sink", context=rclpy_context)
     got = []
-    sink.create_subscription(PoseArray, "/faults/poses", got.append, result_qos())
-    replay = McapReplay(context=rclpy_context, parameter_overrides=[
-        Parameter("bag", value=str(bag)), Parameter("rate", value=10.0), Parameter("delay", value=1.0)])
+    sink.create_subscription(PoseArray, "/faults/poses", got.append, result_qos(100))
+    replay = McapReplay(context=rclpy_context, parameter_overrides=[     # 10 ms apart: no history overwritten
+        Parameter("bag", value=str(bag)), Parameter("rate", value=1.0), Parameter("delay", value=1.0)])
     ex = SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(sink)
     ex.add_node(replay)

@@ -15,7 +15,7 @@ import dataclasses
 import os
 
 from mcap.exceptions import EndOfFile
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 
@@ -94,9 +94,7 @@ class IntactReader:
                     item = self._take(r)
                     if item is not None:
                         yield item
-                if isinstance(record, Footer):
-                    return
-                offset = f.tell()
+                offset = f.tell()  # (after the footer, the next step checks the closing magic)
 
     def read_all(self) -> int:
         """Read the whole intact part (channels, ``stop``); returns its message count."""
