@@ -93,21 +93,31 @@ def test_bag_reads_back_with_rosbags_and_mcap(tmp_path):
     assert meta["duration"]["nanoseconds"] == 400_000_000
 
 
+def start_recorder(out, topic, *params):
+    """``mcap_recorder`` as its own process recording ``topic`` into the bag folder ``out``."""
+    args = sum((["-p", p] for p in [f"output:={out}", f"topics:=[{topic}]", "discovery_period:=0.1", *params]), [])
+    return subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.mcap_recorder", "--ros-args", *args], cwd=ROOT,
+                            env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def wait_subscribed(pub, timeout=20.0):
+    """Until the recorder's subscription matches ``pub``."""
+    deadline = time.monotonic() + timeout
+    while not pub.get_subscription_count() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert pub.get_subscription_count(), "the recorder never subscribed"
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_signal_leaves_every_received_message(tmp_path, rclpy_context, sig):
     out = tmp_path / "rec"
-    proc = subprocess.Popen([sys.executable, "-m", "xdrr_ros.nodes.mcap_recorder", "--ros-args", "-p",
-                             f"output:={out}", "-p", "topics:=[/sig_test]", "-p", "discovery_period:=0.1"],
-                            cwd=ROOT, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = start_recorder(out, "/sig_test")
     import rclpy
 
     node = rclpy.create_node("sig_source", context=rclpy_context)
     pub = node.create_publisher(PoseArray, "/sig_test", result_qos())
     try:
-        deadline = time.monotonic() + 20.0
-        while not pub.get_subscription_count() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert pub.get_subscription_count(), "the recorder never subscribed"
+        wait_subscribed(pub)
         sent = 0
         for i in range(60):                        # 30 before the signal, 30 after (mid-run)
             pub.publish(pose_array(i))
@@ -127,6 +137,12 @@ def test_recorder_signal_leaves_every_received_message(tmp_path, rclpy_context, 
     stamps = [m.header.stamp.sec for _, _, _, m in got]
     assert len(got) == n and stamps == list(range(n))   # every received message, in order, nothing lost
     assert n >= 30, f"only {n} of the 30 messages published before the signal"
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with open(out / "rec_0.mcap", "rb") as f:
+        from mcap.reader import make_reader
+
+        statistics = make_reader(f).get_summary().statistics
+    assert meta["message_count"] == statistics.message_count == n   # counted the same everywhere
 
 
 @pytest.fixture
@@ -195,7 +211,8 @@ def test_bundled_bag_replayed_and_rerecorded_across_processes(tmp_path):
             rec.kill()
     assert rec.returncode == 0, stdout
     original = read_with_rosbags(ROOT / "bags" / "phantom_seed7")
-    copy = [m for m in read_with_rosbags(out) if not m[0].startswith(("/rosout", "/parameter_events"))]
+    # (the recorder also records the graph's own topics and its own health on /diagnostics)
+    copy = [m for m in read_with_rosbags(out) if not m[0].startswith(("/rosout", "/parameter_events", "/diagnostics"))]
     assert sorted((t, ty) for t, ty, _, _ in copy) == sorted((t, ty) for t, ty, _, _ in original)
     images = [m for t, _, _, m in copy if t == "/xray/pa/image"]
     assert images[0].encoding == "mono16" and images[0].width == 1024

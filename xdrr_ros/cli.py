@@ -16,6 +16,7 @@ COMMANDS = {
     ("bench", "render"): ("xdrr_ros.benchmarks.render", "benchmark the mesh DRR renderer + metric"),
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
     ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
+    ("bench", "recorder-kill"): ("xdrr_ros.nodes.recorder_kill_bench", "what a recorder killed with SIGKILL loses"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
@@ -30,6 +31,7 @@ COMMANDS = {
     ("session",): ("xdrr_ros.nodes.session", "the main job through the ROS nodes: replay, translate, register, record"),
     ("record",): ("xdrr_ros.nodes.mcap_recorder", "record topics to a rosbag2-compatible MCAP bag"),
     ("bag", "phantom"): ("xdrr_ros.nodes.phantom_bag", "write a phantom session as a bag"),
+    ("bag", "recover"): ("xdrr_ros.nodes.mcap_recover", "finalised bag from the intact chunks of a killed recording"),
     ("replay",): ("xdrr_ros.nodes.mcap_replay", "replay an MCAP bag with recorded QoS and timing, /clock"),
 }
 
