@@ -20,7 +20,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from xdrr_msgs.msg import VertebraModelArray
 
-from . import diagnostics
+from . import diagnostics, discovery
 from .conversions import DEFAULT_FRAME_ID, MessageConversionError, vertebra_file_to_msg
 from .qos import latched_qos
 
@@ -106,7 +106,7 @@ class InitialModelsNode(Node):
 
 def main(args=None):
     """Console script ``initial_models_node``."""
-    rclpy.init(args=args)
+    discovery.init(args=args)
     node = None
     try:
         node = InitialModelsNode()

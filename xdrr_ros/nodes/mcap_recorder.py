@@ -23,6 +23,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from . import discovery
 from .mcap_bag import BagWriter
 from .node_base import declare
 
@@ -135,7 +136,7 @@ def record_until_signal(args=None, drain_s: float = 1.0):
     from rclpy.signals import SignalHandlerOptions
 
     stop = threading.Event()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    discovery.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:

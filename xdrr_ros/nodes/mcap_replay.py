@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from . import discovery
 from .mcap_bag import qos_from_dicts
 from .mcap_recorder import message_class
 from .node_base import declare, run_node
@@ -176,7 +177,7 @@ def run(args):
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    rclpy.init()
+    discovery.init()
     node = McapReplay(parameter_overrides=[
         Parameter("bag", value=str(args.bag)), Parameter("rate", value=float(args.rate)),
         Parameter("loop", value=bool(args.loop)), Parameter("start_offset", value=float(args.start_offset)),

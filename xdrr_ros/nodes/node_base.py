@@ -8,6 +8,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
+from . import discovery
 from . import diagnostics as diag
 
 
@@ -123,7 +124,7 @@ def lifecycle_state(node) -> str:
 def run_node(factory, args=None, threads=2):
     """Console-script body: init, build the node, spin a multi-threaded executor until SIGINT / SIGTERM
     (rclpy's signal handlers raise ExternalShutdownException), destroy, shut down. Returns 0."""
-    rclpy.init(args=args)
+    discovery.init(args=args)
     node = None
     executor = MultiThreadedExecutor(num_threads=threads)
     try:

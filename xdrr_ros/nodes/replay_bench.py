@@ -13,6 +13,8 @@ import time
 
 import numpy as np
 
+from . import discovery
+
 
 def add_arguments(parser):
     """``xdrr bench replay`` arguments."""
@@ -50,7 +52,7 @@ def run(args):
 
     folder = tempfile.mkdtemp(prefix="xdrr_bench_replay_") + "/bag"
     _bag(folder, args.messages, args.period)
-    rclpy.init()
+    discovery.init()
     arrivals = []
     try:
         sink = rclpy.create_node("bench_sink")

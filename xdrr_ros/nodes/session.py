@@ -20,6 +20,8 @@ import time
 
 import numpy as np
 
+from . import discovery
+
 
 def add_arguments(parser):
     """``xdrr session`` arguments."""
@@ -195,7 +197,7 @@ def run(args):
     out.mkdir(parents=True, exist_ok=True)
     pairs = _pairs_in(args.bag)
     t0 = time.perf_counter()
-    rclpy.init()
+    discovery.init()
     procs = _start_processes(args, out) if args.processes else []
     try:
         nodes = _make_nodes(args, out)
