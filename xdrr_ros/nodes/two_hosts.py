@@ -147,8 +147,8 @@ def run(args):
 
     reason = netns.unavailable_reason()
     if reason:
-        print(f"xdrr bench two-hosts needs network namespaces: {reason}")
-        return 2
+        print(f"xdrr bench two-hosts skipped: it needs network namespaces ({reason})")
+        return 0
     params = [f"registration.max_evaluations={args.max_evaluations}", "registration.restarts=0",
               "translator.threads=1"]
     env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(1 + os.getpid() % 100)))
