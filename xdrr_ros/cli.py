@@ -17,6 +17,7 @@ COMMANDS = {
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
     ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
     ("bench", "recorder-kill"): ("xdrr_ros.nodes.recorder_kill_bench", "what a recorder killed with SIGKILL loses"),
+    ("bench", "two-hosts"): ("xdrr_ros.nodes.two_hosts", "benchmark the pipeline over two network namespaces"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),

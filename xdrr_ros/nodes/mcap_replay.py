@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from . import discovery
 from .mcap_bag import bag_file, qos_from_dicts
 from .mcap_intact import BagError, IntactReader
 from .mcap_recorder import message_class
@@ -193,7 +194,7 @@ def run(args):
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    rclpy.init()
+    discovery.init()
     try:
         node = _replay_node(args)
     except (BagError, OSError) as e:

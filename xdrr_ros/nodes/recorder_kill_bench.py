@@ -76,7 +76,9 @@ def run(args):
     """``xdrr bench recorder-kill``."""
     import rclpy
 
-    rclpy.init()
+    from . import discovery
+
+    discovery.init()
     node = rclpy.create_node("recorder_kill_bench")
     runs = []
     try:
