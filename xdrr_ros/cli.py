@@ -2,13 +2,17 @@
 """The ``xdrr`` command: ``xdrr simulate | evaluate ... | bench ... | demo | ...``.
 
 Each subcommand lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``; this
-file only maps command words to modules (imported lazily, so ``xdrr --help`` stays fast).
+file only maps command words to modules (imported lazily, so ``xdrr --help`` stays fast). Arguments are
+checked as they are parsed (``xdrr_ros.cli_args``): a bad one ends the command with one line
+``xdrr <cmd>: argument --x: why`` and status 2, before any work.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+
+from .cli_args import Parser, run_command
 
 # (command words) -> (module, one-line help)
 COMMANDS = {
@@ -33,7 +37,7 @@ COMMANDS = {
 
 
 def _build_parser():
-    parser = argparse.ArgumentParser(prog="xdrr", description=__doc__.splitlines()[0])
+    parser = Parser(prog="xdrr", description=__doc__.splitlines()[0])
     groups = {(): parser.add_subparsers(dest="command", required=True)}
     for words, (module, help_text) in COMMANDS.items():
         for depth in range(1, len(words)):
@@ -59,7 +63,7 @@ def main(argv=None):
                 leaf = next(a for a in leaf._actions if isinstance(a, argparse._SubParsersAction)).choices[w]
             mod.add_arguments(leaf)
             args = parser.parse_args(argv)
-            return int(mod.run(args) or 0)
+            return run_command(mod, leaf, args)
     parser.parse_args(argv)  # prints usage / help and exits
     return 2
 

@@ -22,16 +22,20 @@ import time
 
 import numpy as np
 
+from . import cli_args as check
 from .anatomy.labels import sort_cranial_to_caudal
 from .evaluation.errors import landmark_rms, random_starts
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
-    parser.add_argument("--seed", type=int, default=7, help="seed of the case and of every random draw")
-    parser.add_argument("--cobb", type=float, default=35.0, help="Cobb angle of the default case, degrees")
-    parser.add_argument("--patch-size", type=int, default=128, help="DRR patch side, pixels")
-    parser.add_argument("--levels", default="", help="comma-separated levels (default: all complete)")
+    parser.add_argument("--out", type=check.output_dir, default="out/demo", help="output directory (default out/demo)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=7,
+                        help="seed of the case and of every random draw")
+    parser.add_argument("--cobb", type=check.real(-90.0, 90.0), default=35.0,
+                        help="Cobb angle of the default case, degrees")
+    parser.add_argument("--patch-size", type=check.integer(16, 1024), default=128, help="DRR patch side, pixels")
+    parser.add_argument("--levels", type=check.level_list, default="",
+                        help="comma-separated levels (default: all complete)")
 
 
 def _patch_montage(targets, initial, fitted):

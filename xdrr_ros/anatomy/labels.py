@@ -2,6 +2,8 @@
 """Vertebra labels, ordered cranial -> caudal everywhere in xdrr_ros."""
 from __future__ import annotations
 
+from ..text import shown
+
 LEVELS = tuple([f"C{i}" for i in range(1, 8)] + [f"T{i}" for i in range(1, 13)]
                + [f"L{i}" for i in range(1, 6)] + ["S1"])
 
@@ -15,7 +17,7 @@ def level_index(label):
     try:
         return LEVELS.index(label)
     except ValueError:
-        raise UnknownVertebraError(f"unknown vertebra label {label!r}; expected one of C1..C7, T1..T12, "
+        raise UnknownVertebraError(f"unknown vertebra label {shown(label)}; expected one of C1..C7, T1..T12, "
                                    "L1..L5, S1") from None
 
 

@@ -4,9 +4,8 @@
 
 def main_of(module, argv=None):
     """Run a benchmark module (``add_arguments`` + ``run``) as a script: what each ``bench/*.py`` does."""
-    import argparse
+    from ..cli_args import Parser, run_command
 
-    parser = argparse.ArgumentParser(prog=module.__name__.rsplit(".", 1)[-1],
-                                     description=module.__doc__.strip().splitlines()[0])
+    parser = Parser(prog=module.__name__.rsplit(".", 1)[-1], description=module.__doc__.strip().splitlines()[0])
     module.add_arguments(parser)
-    return module.run(parser.parse_args(argv))
+    return run_command(module, parser, parser.parse_args(argv))

@@ -11,12 +11,15 @@ import platform
 import statistics
 import time
 
+from .. import cli_args as check
+
 
 def add_arguments(parser):
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    parser.add_argument("--size", type=int, default=1024, help="detector pixels per side (default 1024)")
-    parser.add_argument("--repeats", type=int, default=3, help="repetitions per row (default 3)")
-    parser.add_argument("--level", default="L1", help="vertebra for the mesh rows (default L1)")
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--size", type=check.integer(64, 4096), default=1024,
+                        help="detector pixels per side (default 1024)")
+    parser.add_argument("--repeats", type=check.integer(1, 1000), default=3, help="repetitions per row (default 3)")
+    parser.add_argument("--level", type=check.level, default="L1", help="vertebra for the mesh rows (default L1)")
     parser.add_argument("--no-variant", action="store_true", help="skip the variant warp row")
 
 

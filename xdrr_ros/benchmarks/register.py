@@ -19,9 +19,11 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
+from .. import cli_args as check
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
 from ..evaluation.errors import landmark_rms
 from ..registration import RegistrationConfig, add_registration_object, register
+from ..similarity import METRICS
 
 
 def _case(level, synthetic):
@@ -108,19 +110,20 @@ def _summary(runs, patch_size, cfg, renderer):
 
 def add_arguments(parser):
     """Arguments of ``xdrr bench register``."""
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    parser.add_argument("--level", default="L1")
-    parser.add_argument("--trials", type=int, default=10, help="rigid runs (default 10)")
-    parser.add_argument("--nonrigid-trials", type=int, default=5)
-    parser.add_argument("--n-modes", type=int, default=0, help="non-rigid: keep this many modes (0: 95 %% var)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--patch-size", type=int, default=128)
-    parser.add_argument("--field-mm", type=float, default=100.0)
-    parser.add_argument("--metric", default="NCC")
-    parser.add_argument("--restarts", type=int, default=None)
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--level", type=check.level, default="L1")
+    parser.add_argument("--trials", type=check.integer(0, 100000), default=10, help="rigid runs (default 10)")
+    parser.add_argument("--nonrigid-trials", type=check.integer(0, 100000), default=5)
+    parser.add_argument("--n-modes", type=check.integer(0, 100), default=0,
+                        help="non-rigid: keep this many modes (0: 95 %% var)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0)
+    parser.add_argument("--patch-size", type=check.integer(16, 1024), default=128)
+    parser.add_argument("--field-mm", type=check.real(1.0, 1000.0), default=100.0)
+    parser.add_argument("--metric", type=str.upper, choices=METRICS, default="NCC")
+    parser.add_argument("--restarts", type=check.integer(0, 20), default=None)
     parser.add_argument("--stages", default="", help="e.g. 'coarse:1,full:1' (default: the config's)")
-    parser.add_argument("--patch-sizes", default="", help="rigid sweep, e.g. 64,128")
-    parser.add_argument("--popsizes", default="", help="rigid sweep, e.g. 6,10,14")
+    parser.add_argument("--patch-sizes", type=check.int_list(16, 1024), default="", help="rigid sweep, e.g. 64,128")
+    parser.add_argument("--popsizes", type=check.int_list(4, 200), default="", help="rigid sweep, e.g. 6,10,14")
     parser.add_argument("--synthetic", action="store_true", help="primitive stand-in instead of the real CT")
 
 

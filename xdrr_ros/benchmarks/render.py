@@ -18,17 +18,25 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
+
 
 def add_arguments(parser):
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    parser.add_argument("--sizes", default="128,256", help="square resolutions (default 128,256)")
-    parser.add_argument("--triangles", default="10000,35000", help="triangles per layer (default 10000,35000)")
-    parser.add_argument("--batches", default="1,10,20,40", help="poses per render call (default 1,10,20,40)")
-    parser.add_argument("--seconds", type=float, default=1.0, help="time budget per row (default 1.0 s)")
-    parser.add_argument("--lp-threads", type=int, default=None,
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--sizes", type=check.int_list(16, 4096), default="128,256",
+                        help="square resolutions (default 128,256)")
+    parser.add_argument("--triangles", type=check.int_list(100, 10_000_000), default="10000,35000",
+                        help="triangles per layer (default 10000,35000)")
+    parser.add_argument("--batches", type=check.int_list(1, 1000), default="1,10,20,40",
+                        help="poses per render call (default 1,10,20,40)")
+    parser.add_argument("--seconds", type=check.real(0.01, 3600.0), default=1.0,
+                        help="time budget per row (default 1.0 s)")
+    parser.add_argument("--lp-threads", type=check.integer(0, 256), default=None,
                         help="set LP_NUM_THREADS (llvmpipe rasteriser threads) before the GL context starts")
-    parser.add_argument("--backends", default="cpu,gl", help="renderer backends to time (default cpu,gl)")
-    parser.add_argument("--threads", type=int, default=None, help="cpu backend threads (default: CPUs)")
+    parser.add_argument("--backends", type=check.choice_list(("cpu", "gl")), default="cpu,gl",
+                        help="renderer backends to time (default cpu,gl)")
+    parser.add_argument("--threads", type=check.integer(1, 256), default=None,
+                        help="cpu backend threads (default: CPUs)")
     parser.add_argument("--no-diffdrr", action="store_true", help="skip the DiffDRR comparison")
     parser.add_argument("--diffdrr-renderer", default="siddon", choices=("siddon", "trilinear"))
 

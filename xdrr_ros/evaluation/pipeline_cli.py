@@ -15,29 +15,35 @@ import json
 import pathlib
 import time
 
+from .. import cli_args as check
 from ..registration import RegistrationConfig
+from ..similarity import METRICS
 
 
 def add_arguments(parser):
     """Arguments of ``xdrr evaluate pipeline``."""
-    parser.add_argument("--variants", type=int, default=2, help="number of evaluation variants (default 2)")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variants 1000 + 100 seed + k)")
-    parser.add_argument("--json", required=True, help="output JSON path (the box plot is written next to it)")
-    parser.add_argument("--workers", type=int, default=1,
+    parser.add_argument("--variants", type=check.integer(1, 100), default=2,
+                        help="number of evaluation variants (default 2)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="evaluation seed (variants 1000 + 100 seed + k)")
+    parser.add_argument("--json", type=check.output_file, required=True,
+                        help="output JSON path (the box plot is written next to it)")
+    parser.add_argument("--workers", type=check.integer(1, 64), default=1,
                         help="registration worker processes (default 1: measured, 2 processes with one-thread "
                              "renderers were slower on 2 cores than one process whose renderer uses both)")
-    parser.add_argument("--modes", type=int, default=10, help="shape modes per level (default 10)")
-    parser.add_argument("--detection-sd", type=float, default=None,
+    parser.add_argument("--modes", type=check.integer(0, 100), default=10, help="shape modes per level (default 10)")
+    parser.add_argument("--detection-sd", type=check.real(0.0, 100.0), default=None,
                         help="SD (mm per axis) of the simulated body-centre detections (default: the spine "
                              "module's DEFAULT_DETECTION_SD_MM)")
     parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
                         help="registration targets: the translator's middle channel (default) or the ground-"
                              "truth DRR of the varied mesh (diagnostic)")
-    parser.add_argument("--metric", default="NCC")
-    parser.add_argument("--restarts", type=int, default=0,
+    parser.add_argument("--metric", type=str.upper, choices=METRICS, default="NCC")
+    parser.add_argument("--restarts", type=check.integer(0, 20), default=0,
                         help="CMA-ES restarts while confidence < 0.9 (default 0, one run per vertebra as the paper: "
                              "translated targets rarely reach 0.9 NCC, so restarts would triple the time)")
-    parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")
+    parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
+                        help="translator weights folder (default: the shipped ones)")
 
 
 def _print_summary(doc):

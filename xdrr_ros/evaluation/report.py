@@ -12,6 +12,8 @@ import json
 import pathlib
 import time
 
+from .. import cli_args as check
+
 # name -> (command words, reduced arguments, full arguments, headline JSON keys, the paper's figures)
 EXPERIMENTS = {
     "table1": (("evaluate", "translator"), ["--variants", "1"], ["--variants", "3"],
@@ -51,11 +53,12 @@ def section(name, command, doc, paper, pictures):
 
 def add_arguments(parser):
     """Arguments of ``xdrr evaluate all``."""
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", required=True, help="output directory (JSON, pictures, report.md)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0)
+    parser.add_argument("--out", type=check.output_dir, required=True,
+                        help="output directory (JSON, pictures, report.md)")
     parser.add_argument("--full", action="store_true", help="the full trial counts (slow)")
-    parser.add_argument("--only", default="", help="comma-separated experiments (default all: "
-                                                   + ",".join(EXPERIMENTS) + ")")
+    parser.add_argument("--only", type=check.choice_list(tuple(EXPERIMENTS)), default="",
+                        help="comma-separated experiments (default all: " + ",".join(EXPERIMENTS) + ")")
 
 
 def run(args, runner=None):

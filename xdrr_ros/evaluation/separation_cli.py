@@ -7,6 +7,7 @@ import json
 import pathlib
 from dataclasses import replace
 
+from .. import cli_args as check
 from ..registration import RegistrationConfig
 from ..similarity import METRICS
 from .cases import phantom_case, synthetic_case
@@ -16,16 +17,19 @@ from .separation import DEFAULT_LEVELS, run_separation
 
 def add_arguments(parser):
     """Arguments of ``xdrr evaluate separation``."""
-    parser.add_argument("--trials", type=int, default=10, help="random starts per level (default 10)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", required=True, help="output JSON path (PNGs are written next to it)")
-    parser.add_argument("--levels", default=",".join(DEFAULT_LEVELS))
-    parser.add_argument("--metrics", default=",".join(METRICS))
-    parser.add_argument("--patch-size", type=int, default=128, help="patch side in pixels (default 128)")
-    parser.add_argument("--field-mm", type=float, default=100.0, help="patch field of view in mm")
-    parser.add_argument("--popsize", type=int, default=None)
-    parser.add_argument("--max-evaluations", type=int, default=None)
-    parser.add_argument("--restarts", type=int, default=RegistrationConfig.restarts,
+    parser.add_argument("--trials", type=check.integer(1, 100000), default=10,
+                        help="random starts per level (default 10)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0)
+    parser.add_argument("--json", type=check.output_file, required=True,
+                        help="output JSON path (PNGs are written next to it)")
+    parser.add_argument("--levels", type=check.level_list, default=",".join(DEFAULT_LEVELS))
+    parser.add_argument("--metrics", type=check.choice_list(METRICS, upper=True), default=",".join(METRICS))
+    parser.add_argument("--patch-size", type=check.integer(16, 1024), default=128,
+                        help="patch side in pixels (default 128)")
+    parser.add_argument("--field-mm", type=check.real(1.0, 1000.0), default=100.0, help="patch field of view in mm")
+    parser.add_argument("--popsize", type=check.integer(4, 200), default=None)
+    parser.add_argument("--max-evaluations", type=check.integer(1, 10_000_000), default=None)
+    parser.add_argument("--restarts", type=check.integer(0, 20), default=RegistrationConfig.restarts,
                         help="independent CMA-ES restarts while confidence is low (default: the registration's "
                              f"default, {RegistrationConfig.restarts}; 0 = one run per start as in the paper)")
     parser.add_argument("--full-model", action="store_true",
@@ -38,9 +42,6 @@ def run(args):
     """Entry point of ``xdrr evaluate separation``."""
     levels = [x.strip() for x in args.levels.split(",") if x.strip()]
     metrics = [x.strip().upper() for x in args.metrics.split(",") if x.strip()]
-    bad = [m for m in metrics if m not in METRICS]
-    if bad:
-        raise SystemExit(f"unknown metric(s) {bad}; choose from {METRICS}")
     case = synthetic_case(levels) if args.synthetic else phantom_case()
     missing = [lv for lv in levels if lv not in case.vertebrae]
     if missing:

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
 from ..similarity import METRICS
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
@@ -145,23 +146,27 @@ def box_plot(doc, path):
 
 
 def add_arguments(parser):
-    parser.add_argument("--trials", type=int, default=10, help="random starts per level (default 10)")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed: variants and starts (default 0)")
-    parser.add_argument("--variants", type=int, default=2, help="held-out phantom variants (default 2)")
-    parser.add_argument("--levels", default="", help="comma-separated levels (default: the held-out levels)")
-    parser.add_argument("--metrics", default=",".join(METRICS), help="comma-separated metrics")
-    parser.add_argument("--targets", default=",".join(TARGETS), help="comma-separated targets (xray, translated)")
-    parser.add_argument("--uncertainty", type=int, default=0,
+    parser.add_argument("--trials", type=check.integer(1, 100000), default=10,
+                        help="random starts per level (default 10)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="evaluation seed: variants and starts (default 0)")
+    parser.add_argument("--variants", type=check.integer(1, 100), default=2,
+                        help="held-out phantom variants (default 2)")
+    parser.add_argument("--levels", type=check.level_list, default="",
+                        help="comma-separated levels (default: the held-out levels)")
+    parser.add_argument("--metrics", type=check.choice_list(METRICS, upper=True), default=",".join(METRICS),
+                        help="comma-separated metrics")
+    parser.add_argument("--targets", type=check.choice_list(TARGETS), default=",".join(TARGETS),
+                        help="comma-separated targets (xray, translated)")
+    parser.add_argument("--uncertainty", type=check.integer(0, 64), default=0,
                         help="dropout passes for uncertainty weights on the translated target (default 0: none)")
-    parser.add_argument("--json", required=True, help="output JSON path (a box plot is written beside it)")
+    parser.add_argument("--json", type=check.output_file, required=True,
+                        help="output JSON path (a box plot is written beside it)")
 
 
 def run(args):
     metrics = [m.strip().upper() for m in args.metrics.split(",") if m.strip()]
     targets = [t.strip() for t in args.targets.split(",") if t.strip()]
-    bad = [m for m in metrics if m not in METRICS] + [t for t in targets if t not in TARGETS]
-    if bad or not targets or args.trials < 1 or args.variants < 1 or args.uncertainty < 0:
-        raise SystemExit(f"xdrr evaluate target: invalid arguments ({bad}; trials >= 1, variants >= 1)")
     levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] or None
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)

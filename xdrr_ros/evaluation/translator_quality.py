@@ -25,6 +25,8 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
+
 CHANNELS = ("superior", "middle", "inferior")
 
 
@@ -139,14 +141,15 @@ def translation_picture(examples, path, scale):
 
 
 def add_arguments(parser):
-    parser.add_argument("--variants", type=int, default=3, help="held-out phantom variants (default 3)")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed: picks the variants (default 0)")
-    parser.add_argument("--json", required=True, help="output JSON path (a picture is written beside it)")
+    parser.add_argument("--variants", type=check.integer(1, 100), default=3,
+                        help="held-out phantom variants (default 3)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="evaluation seed: picks the variants (default 0)")
+    parser.add_argument("--json", type=check.output_file, required=True,
+                        help="output JSON path (a picture is written beside it)")
 
 
 def run(args):
-    if args.variants < 1:
-        raise SystemExit("xdrr evaluate translator: --variants must be >= 1")
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     doc = run_translator_quality(args.variants, args.seed, picture=out.with_suffix(".examples.png"))

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
 from ..geometry.projection import VIEW_NAMES
 
 
@@ -96,12 +97,16 @@ def update_once(setup, last, data, seed, workers):
 
 def add_arguments(parser):
     """Arguments of ``xdrr evaluate update``."""
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (variant 1000 + 100 seed)")
-    parser.add_argument("--json", required=True)
-    parser.add_argument("--workers", type=int, default=1, help="registration worker processes (default 1)")
-    parser.add_argument("--modes", type=int, default=10)
-    parser.add_argument("--updates", type=int, default=1, help="number of successive moved pairs (default 1)")
-    parser.add_argument("--weights-dir", default=None, help="translator weights folder (default: the shipped ones)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="evaluation seed (variant 1000 + 100 seed)")
+    parser.add_argument("--json", type=check.output_file, required=True)
+    parser.add_argument("--workers", type=check.integer(1, 64), default=1,
+                        help="registration worker processes (default 1)")
+    parser.add_argument("--modes", type=check.integer(0, 100), default=10)
+    parser.add_argument("--updates", type=check.integer(1, 100), default=1,
+                        help="number of successive moved pairs (default 1)")
+    parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
+                        help="translator weights folder (default: the shipped ones)")
     parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
                         help="the translator's middle channel (default) or the ground-truth DRR (diagnostic)")
 

@@ -39,6 +39,7 @@ from ..anatomy.vertebra_io import load_vertebrae, vertebra_record
 from ..geometry.pose import apply_transform, matrix_to_ros_pose, ros_pose_to_matrix, split_scale
 from ..geometry.projection import VIEW_NAMES, ProjectionModel  # noqa: F401 - re-exported
 from ..geometry.units import m_to_mm, mm_to_m
+from ..text import shown
 
 DEFAULT_FRAME_ID = "xray_world"
 
@@ -246,8 +247,10 @@ def msg_to_vertebra(msg: VertebraModelMsg, mesh: TwoLayerMesh | None = None) -> 
         pose = msg_to_pose(msg.pose, msg.scale)
     except MessageConversionError as e:
         raise MessageConversionError(f"{msg.label}: {e}") from None
+    if len(msg.landmarks) != 4:
+        raise MessageConversionError(f"{msg.label}: landmarks must be 4 finite points, got {len(msg.landmarks)}")
     world_mm = m_to_mm(np.array([[p.x, p.y, p.z] for p in msg.landmarks], dtype=float))
-    if world_mm.shape != (4, 3) or not np.all(np.isfinite(world_mm)):
+    if not np.all(np.isfinite(world_mm)):
         raise MessageConversionError(f"{msg.label}: landmarks must be 4 finite points")
     local = apply_transform(np.linalg.inv(pose), world_mm)
     if mesh is None and msg.has_mesh:
@@ -396,9 +399,9 @@ def image_msg_to_array(msg: Image, encoding: str | tuple | list | None = None, d
     than a row, a data length other than step x height, or NaN/inf pixels (unless ``allow_non_finite``)."""
     accepted = (encoding,) if isinstance(encoding, str) else (tuple(encoding) if encoding else None)
     if accepted is not None and msg.encoding not in accepted:
-        raise ImageConversionError(f"image encoding {msg.encoding!r}, expected {' or '.join(accepted)}")
+        raise ImageConversionError(f"image encoding {shown(msg.encoding)}, expected {' or '.join(accepted)}")
     if msg.encoding not in IMAGE_ENCODINGS:
-        raise ImageConversionError(f"unsupported image encoding {msg.encoding!r}; "
+        raise ImageConversionError(f"unsupported image encoding {shown(msg.encoding)}; "
                                    f"supported: {sorted(IMAGE_ENCODINGS)}")
     scalar, channels = IMAGE_ENCODINGS[msg.encoding]
     itemsize = np.dtype(scalar).itemsize

@@ -23,6 +23,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import cli_args as check
 from .mcap_bag import BagWriter
 from .node_base import declare
 
@@ -111,7 +112,8 @@ class McapRecorder(Node):
 
 def add_arguments(parser):
     """``xdrr record`` arguments."""
-    parser.add_argument("--output", default="", help="bag folder (default runs/<UTC timestamp>/bag)")
+    parser.add_argument("--output", type=check.output_dir, default="",
+                        help="bag folder (default runs/<UTC timestamp>/bag)")
     parser.add_argument("--topics", nargs="*", default=[], help="topics to record (default all)")
     parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
 

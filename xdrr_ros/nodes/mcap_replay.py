@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from .. import cli_args as check
 from .mcap_bag import qos_from_dicts
 from .mcap_recorder import message_class
 from .node_base import declare, run_node
@@ -159,13 +160,14 @@ class McapReplay(Node):
 
 def add_arguments(parser):
     """``xdrr replay`` arguments."""
-    parser.add_argument("bag", help="bag folder or .mcap file")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    parser.add_argument("bag", type=check.input_path(), help="bag folder or .mcap file")
+    parser.add_argument("--rate", type=check.real(0.01, 1000.0), default=1.0, help="playback speed factor")
     parser.add_argument("--loop", action="store_true", help="start again at the end")
-    parser.add_argument("--start-offset", type=float, default=0.0, help="skip this many seconds")
+    parser.add_argument("--start-offset", type=check.real(0.0, 1e9), default=0.0, help="skip this many seconds")
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock")
-    parser.add_argument("--delay", type=float, default=1.0, help="seconds to wait before the first message")
-    parser.add_argument("--wait-for-subscribers", type=float, default=10.0,
+    parser.add_argument("--delay", type=check.real(0.0, 3600.0), default=1.0,
+                        help="seconds to wait before the first message")
+    parser.add_argument("--wait-for-subscribers", type=check.real(0.0, 3600.0), default=10.0,
                         help="first wait up to this many seconds until every topic has a subscriber (other "
                              "processes take a few seconds to discover the replay; 0 = do not wait)")
 

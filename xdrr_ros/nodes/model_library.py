@@ -36,8 +36,13 @@ class MeshLibrary:
         if self.source == "message":
             raise MeshUnavailableError(f"{label}: the model message carries no mesh (mesh_source 'message')")
         if label not in self._ct:
+            from ..anatomy.labels import UnknownVertebraError, level_index
             from ..phantom.models import ct_vertebra_model
 
+            try:
+                level_index(label)
+            except UnknownVertebraError as e:
+                raise MeshUnavailableError(str(e)) from None
             try:
                 self._ct[label] = ct_vertebra_model(label).mesh
             except (ValueError, KeyError) as e:

@@ -22,13 +22,27 @@ class ManagedNode(LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.diagnostics = diag.DiagnosticsPublisher(self)
         self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
-        self.add_on_set_parameters_callback(self._validate_choices)
+        self.add_on_set_parameters_callback(self._validate_parameters)
 
-    def _validate_choices(self, params):
+    def _validate_parameters(self, params):
+        """Refuse (with the reason) a string outside its ``choices`` or values :meth:`check_parameters`
+        refuses; rclpy itself refuses numbers outside their declared range and wrong types."""
         from rcl_interfaces.msg import SetParametersResult
 
-        reason = check_choices(params, self.choices)
+        reason = check_choices(params, self.choices) or self.check_parameters({p.name: p.value for p in params})
         return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def check_parameters(self, new: dict):
+        """Hook: the reason why the values ``new`` ({name: value}, being set together) are inconsistent with
+        each other or with the current ones (:meth:`value_after`), or None."""
+        return None
+
+    def value_after(self, new: dict, name: str):
+        """The value ``name`` will have: ``new[name]`` when being set, else the current one (None while it is
+        not declared yet)."""
+        if name in new:
+            return new[name]
+        return self._p(name) if self.has_parameter(name) else None
 
     def _p(self, name):
         return self.get_parameter(name).value
@@ -45,7 +59,8 @@ class ManagedNode(LifecycleNode):
         from .inputs import InputError, model_array
 
         try:
-            models, rejected = model_array(msg, topic, self._library, self._p("frame_id"))
+            models, rejected = model_array(msg, topic, self._library, self._p("frame_id"),
+                                           int(self._p("max_mesh_faces")))
         except InputError as e:
             return self._reject(f"{e}; keeping the previous models", e.topic)
         self.models = models
@@ -97,6 +112,12 @@ def declare(node, name, default, description, lo=None, hi=None, choices=None, re
         d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
     node.declare_parameter(name, default, d)
     return default
+
+
+def declare_mesh_limit(node):
+    """Declare ``max_mesh_faces``: the limit on the meshes of model messages (:meth:`ManagedNode._on_models`)."""
+    declare(node, "max_mesh_faces", 1_000_000, "most triangles (and vertices) of a model message's mesh; a "
+            "larger mesh is rejected before it is decoded", 1, 100_000_000)
 
 
 def check_choices(params, choices: dict):

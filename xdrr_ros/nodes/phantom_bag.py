@@ -21,23 +21,26 @@ import pathlib
 
 import numpy as np
 
+from .. import cli_args as check
+
 T0_NS = 1_000_000_000_000_000_000  # 2001-09-09: a fixed, recognisable start time
 
 
 def add_arguments(parser):
     """``xdrr bag phantom`` arguments."""
-    parser.add_argument("--seed", type=int, default=7, help="variant seed (default 7, the demo's)")
-    parser.add_argument("--cobb", type=float, default=35.0, help="Cobb angle, degrees")
-    parser.add_argument("--pairs", type=int, default=2, help="number of X-ray pairs")
-    parser.add_argument("--period", type=float, default=1.0, help="seconds between pairs")
-    parser.add_argument("--out", default="bags/phantom_seed7", help="bag folder to create")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=7,
+                        help="variant seed (default 7, the demo's)")
+    parser.add_argument("--cobb", type=check.real(-90.0, 90.0), default=35.0, help="Cobb angle, degrees")
+    parser.add_argument("--pairs", type=check.integer(1, 1000), default=2, help="number of X-ray pairs")
+    parser.add_argument("--period", type=check.real(0.001, 3600.0), default=1.0, help="seconds between pairs")
+    parser.add_argument("--out", type=check.output_dir, default="bags/phantom_seed7", help="bag folder to create")
 
 
 def _refuse_training_seed(seed):
     from ..translation.dataset import TRAIN_SEEDS, VALIDATION_SEEDS
 
     if seed in TRAIN_SEEDS or seed in VALIDATION_SEEDS:
-        raise SystemExit(f"seed {seed} is a translator training/validation variant; choose another")
+        raise check.UsageError(f"argument --seed: {seed} is a translator training/validation variant; choose another")
 
 
 def _models(case, seed):

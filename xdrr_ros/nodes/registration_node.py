@@ -38,7 +38,7 @@ from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, stamp_to_seconds
 from .inputs import InputError, patch_array
 from .model_library import SOURCES, MeshLibrary
-from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
+from .node_base import ManagedNode, autostart, declare, declare_mesh_limit, lifecycle_state, run_node
 from .qos import latched_qos, result_qos
 
 VIEWS = ("pa", "lat")
@@ -73,6 +73,9 @@ def _declare_parameters(node):
             0.0, 86400.0)
     declare(node, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
     declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
+    declare(node, "max_patch_pixels", 1024 * 1024, "most pixels (width x height) of a DRR patch; a larger one "
+            "is rejected before it is converted", 1, 2 ** 31 - 1)
+    declare_mesh_limit(node)
 
 
 class RegistrationNode(ManagedNode):
@@ -89,6 +92,13 @@ class RegistrationNode(ManagedNode):
         self._lock = threading.Lock()
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
         autostart(self)
+
+    def check_parameters(self, new):
+        """``failed_confidence`` must not exceed ``low_confidence``."""
+        low, failed = (self.value_after(new, k) for k in ("low_confidence", "failed_confidence"))
+        if low is not None and failed is not None and failed > low:
+            return f"failed_confidence ({failed}) must be <= low_confidence ({low})"
+        return None
 
     def _config(self):
         from ..registration import RegistrationConfig
@@ -160,7 +170,7 @@ class RegistrationNode(ManagedNode):
         if not self.models:
             return self._reject(f"patch array dropped: no initial models received on {MODELS_TOPIC}", MODELS_TOPIC)
         try:
-            pairs, rejected = patch_array(msg, PATCHES_TOPIC, VIEWS)
+            pairs, rejected = patch_array(msg, PATCHES_TOPIC, VIEWS, int(self._p("max_patch_pixels")))
         except InputError as e:
             return self._reject(str(e), e.topic)
         for label in [k for k in pairs if k not in self.models]:

@@ -13,13 +13,16 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
+
 
 def add_arguments(parser):
     """``xdrr bench replay`` arguments."""
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    parser.add_argument("--messages", type=int, default=100, help="messages in the bag (default 100)")
-    parser.add_argument("--period", type=float, default=0.1, help="recorded period, s (default 0.1)")
-    parser.add_argument("--rate", type=float, default=1.0, help="replay rate factor (default 1)")
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--messages", type=check.integer(1, 100000), default=100,
+                        help="messages in the bag (default 100)")
+    parser.add_argument("--period", type=check.real(0.001, 60.0), default=0.1, help="recorded period, s (default 0.1)")
+    parser.add_argument("--rate", type=check.real(0.01, 1000.0), default=1.0, help="replay rate factor (default 1)")
 
 
 def _bag(folder, n, period):

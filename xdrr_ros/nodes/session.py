@@ -20,14 +20,19 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
+
 
 def add_arguments(parser):
     """``xdrr session`` arguments."""
-    parser.add_argument("--bag", default="bags/phantom_seed7", help="recorded session to replay")
-    parser.add_argument("--out", default="", help="output folder (default runs/<UTC timestamp>)")
-    parser.add_argument("--weights-dir", default="", help="translator weights ('' = shipped)")
-    parser.add_argument("--rate", type=float, default=1.0, help="replay speed factor")
-    parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many seconds")
+    parser.add_argument("--bag", type=check.input_path(), default="bags/phantom_seed7",
+                        help="recorded session to replay")
+    parser.add_argument("--out", type=check.output_dir, default="", help="output folder (default runs/<UTC timestamp>)")
+    parser.add_argument("--weights-dir", type=check.input_path("dir"), default="",
+                        help="translator weights ('' = shipped)")
+    parser.add_argument("--rate", type=check.real(0.01, 100.0), default=1.0, help="replay speed factor")
+    parser.add_argument("--timeout", type=check.real(1.0, 86400.0), default=300.0,
+                        help="give up after this many seconds")
     parser.add_argument("--processes", action="store_true",
                         help="run translator_node and registration_node as separate processes")
 

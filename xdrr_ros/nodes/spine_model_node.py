@@ -38,10 +38,12 @@ from sensor_msgs.msg import CameraInfo
 from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import CobbAngle, SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
 
+from ..anatomy.labels import LEVELS
+from ..text import shown
 from . import diagnostics as diag
 from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, msg_to_vertebra, vertebrae_to_array_msg
-from .inputs import InputError, xray_view
+from .inputs import InputError, check_count, xray_view
 from .model_library import MeshLibrary
 from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
 from .qos import latched_qos, result_qos, xray_qos
@@ -102,6 +104,24 @@ class SpineModelNode(ManagedNode):
         self._library = MeshLibrary("phantom_ct")
         autostart(self)
 
+    def check_parameters(self, new):
+        """``levels``: known labels, each once, at least one."""
+        from ..anatomy.labels import UnknownVertebraError, level_index
+
+        if "levels" not in new:
+            return None
+        levels = list(new["levels"] or [])
+        try:
+            for label in levels:
+                level_index(label)
+        except UnknownVertebraError as e:
+            return f"levels: {e}"
+        if not levels:
+            return "levels must list at least one label"
+        if len(set(levels)) != len(levels):
+            return f"levels must list each label once, got {' '.join(levels)}"
+        return None
+
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Build the spine core (template statistics), publishers and subscriptions."""
         t0 = time.perf_counter()
@@ -145,18 +165,20 @@ class SpineModelNode(ManagedNode):
 
     def _on_centres(self, msg):
         levels = list(self._p("levels"))
-        pts = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses], float).reshape(-1, 3)
+        pts = np.zeros((0, 3))
+        if len(msg.poses) == len(levels):  # the count first: no array built from an oversized message
+            pts = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses], float)
         if len(pts) != len(levels) or not np.all(np.isfinite(pts)):
-            return self._reject(f"xdrr/body_centres: {len(pts)} centres (finite: {bool(np.all(np.isfinite(pts)))})"
-                                f", expected {len(levels)} finite ones for levels {' '.join(levels)}",
-                                "xdrr/body_centres")
+            finite = bool(np.all(np.isfinite(pts)))
+            return self._reject(f"xdrr/body_centres: {len(msg.poses)} centres (finite: {finite}), expected "
+                                f"{len(levels)} finite ones for levels {' '.join(levels)}", "xdrr/body_centres")
         return self._initialise({lv: 1000.0 * pts[i] for i, lv in enumerate(levels)}, "3D centres")
 
     def _on_pick(self, msg):
         view = msg.header.frame_id
         uv = np.array([msg.point.x, msg.point.y], float)
         if view not in VIEWS or not np.all(np.isfinite(uv)):
-            return self._reject(f"xdrr/body_centres_2d: pick in frame {view!r} (expected pa or lat) or not finite",
+            return self._reject(f"xdrr/body_centres_2d: pick in frame {shown(view)} (expected pa or lat) or not finite",
                                 "xdrr/body_centres_2d")
         levels = list(self._p("levels"))
         self._picks[view] = (self._picks[view] + [uv])[-len(levels):]
@@ -189,12 +211,16 @@ class SpineModelNode(ManagedNode):
     def _on_regs(self, msg):
         if lifecycle_state(self) != "active":
             return None
+        try:
+            check_count(len(msg.registrations), len(LEVELS), "xdrr/registrations", "registration")
+        except InputError as e:
+            return self._reject(str(e), e.topic)
         models, quality = {}, {}
         for r in msg.registrations:
             try:
                 models[r.label] = msg_to_vertebra(r.fitted, mesh=self._library.mesh(r.label))
             except (ValueError, LookupError) as e:
-                self._reject(f"xdrr/registrations: {r.label}: {e}", "xdrr/registrations")
+                self._reject(f"xdrr/registrations: {shown(r.label, quoted=False)}: {e}", "xdrr/registrations")
                 continue
             quality[r.label] = (int(r.status), float(r.confidence))
         if not models:

@@ -30,7 +30,7 @@ from . import diagnostics as diag
 from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
 from .inputs import InputError, check_image_matches_view, xray_image, xray_view
 from .model_library import SOURCES, MeshLibrary
-from .node_base import ManagedNode, autostart, declare, run_node
+from .node_base import ManagedNode, autostart, declare, declare_mesh_limit, run_node
 from .qos import latched_qos, result_qos, xray_qos
 from .sync import StampSynchroniser
 
@@ -63,6 +63,9 @@ class TranslatorNode(ManagedNode):
         declare(self, "image_reliability", "reliable", "QoS reliability of the X-ray subscriptions",
                 choices=CHOICES["image_reliability"])
         declare(self, "threads", 0, "torch threads (0 = torch's default)", 0, 64)
+        declare(self, "max_image_pixels", 4096 * 4096, "most pixels (width x height) of an X-ray image or its "
+                "CameraInfo; a larger one is rejected before it is converted", 1, 2 ** 31 - 1)
+        declare_mesh_limit(self)
         self.translator = None
         self.models = None
         self.last_patches = None
@@ -120,7 +123,8 @@ class TranslatorNode(ManagedNode):
     def _on_xray(self, key, msg):
         topic = self.resolve_topic_name(INPUT_TOPICS[key])
         try:
-            item = xray_image(msg, topic) if key[1] == "image" else xray_view(msg, topic)
+            limit = int(self._p("max_image_pixels"))
+            item = xray_image(msg, topic, limit) if key[1] == "image" else xray_view(msg, topic, limit)
         except InputError as e:
             return self._reject(str(e), topic)
         if self._sync is None:

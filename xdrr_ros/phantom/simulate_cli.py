@@ -14,7 +14,7 @@ Writes into ``--out DIR``:
 * ``overlay_bone.png``: the same contours on a bone-only projection (line integrals through the vertebra
   labels of the (deformed) volume alone), where any misfit of the ground truth shows at once;
 * ``gt_patches.npz`` (unless ``--no-patches``): per level and view the 3-channel ground-truth DRR patch and
-  its transform A.
+  its transform check.
 """
 from __future__ import annotations
 
@@ -24,26 +24,33 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
+
 
 def add_arguments(parser):
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    parser.add_argument("--cobb", type=float, default=0.0, help="Cobb angle in degrees (default 0)")
-    parser.add_argument("--apex", default="T8", help="apex level of the curve (default T8)")
-    parser.add_argument("--half-span", type=int, default=4, help="levels from apex to end vertebra (default 4)")
-    parser.add_argument("--apex-rotation", type=float, default=None,
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="seed of every random draw (default 0)")
+    parser.add_argument("--cobb", type=check.real(-90.0, 90.0), default=0.0, help="Cobb angle in degrees (default 0)")
+    parser.add_argument("--apex", type=check.level, default="T8", help="apex level of the curve (default T8)")
+    parser.add_argument("--half-span", type=check.integer(1, 12), default=4,
+                        help="levels from apex to end vertebra (default 4)")
+    parser.add_argument("--apex-rotation", type=check.real(-90.0, 90.0), default=None,
                         help="axial rotation at the apex in degrees (default 0.4 x Cobb)")
-    parser.add_argument("--jitter-deg", type=float, default=1.0, help="per-vertebra rotation jitter (deg)")
-    parser.add_argument("--jitter-mm", type=float, default=0.5, help="per-vertebra translation jitter (mm)")
+    parser.add_argument("--jitter-deg", type=check.real(0.0, 30.0), default=1.0,
+                        help="per-vertebra rotation jitter (deg)")
+    parser.add_argument("--jitter-mm", type=check.real(0.0, 50.0), default=0.5,
+                        help="per-vertebra translation jitter (mm)")
     parser.add_argument("--no-view-jitter", action="store_true", help="nominal C-arm geometry")
     parser.add_argument("--undeformed", action="store_true",
                         help="the CT as scanned: no deformity, no jitter, nominal views")
-    parser.add_argument("--size", type=int, default=1024, help="detector pixels per side (default 1024)")
-    parser.add_argument("--photons", type=float, default=1e5,
+    parser.add_argument("--size", type=check.integer(64, 4096), default=1024,
+                        help="detector pixels per side (default 1024)")
+    parser.add_argument("--photons", type=check.real(0.0, 1e12), default=1e5,
                         help="photons per unattenuated pixel for Poisson noise (0: noise-free; default 1e5)")
-    parser.add_argument("--scatter", type=float, default=0.05, help="scatter fraction (default 0.05)")
-    parser.add_argument("--patch-size", type=int, default=256)
+    parser.add_argument("--scatter", type=check.real(0.0, 0.99), default=0.05, help="scatter fraction (default 0.05)")
+    parser.add_argument("--patch-size", type=check.integer(16, 1024), default=256)
     parser.add_argument("--no-patches", action="store_true", help="skip the ground-truth DRR patches")
-    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--out", type=check.output_dir, required=True, help="output folder")
 
 
 def camera_info_dict(view, name):

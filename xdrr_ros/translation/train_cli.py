@@ -12,38 +12,47 @@ import datetime
 import shlex
 import sys
 
+from .. import cli_args as check
 from .. import cache_dir
 
 
 def add_arguments(parser):
     parser.add_argument("--view", required=True, choices=["pa", "lat"], help="which view's converter")
-    parser.add_argument("--ct", help="CT volume (NIfTI); default: the bundled CT")
-    parser.add_argument("--labels", help="TotalSegmentator-style label volume (NIfTI) of --ct")
-    parser.add_argument("--iterations", type=int, default=6000, help="training iterations (default 6000)")
-    parser.add_argument("--size", type=int, default=128, help="patch side in pixels, a power of 2 (default 128)")
-    parser.add_argument("--ngf", type=int, default=24, help="generator base width (default 24)")
-    parser.add_argument("--ndf", type=int, default=32, help="discriminator base width (default 32)")
-    parser.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (default: all cores)")
-    parser.add_argument("--gan-weight", type=float, default=1.0, help="adversarial loss weight (0: L1 only)")
-    parser.add_argument("--init-from", help="start the generator from this run folder's best.pt (fine-tuning)")
-    parser.add_argument("--train-variants", type=int, default=0,
+    parser.add_argument("--ct", type=check.input_path("file"), help="CT volume (NIfTI); default: the bundled CT")
+    parser.add_argument("--labels", type=check.input_path("file"),
+                        help="TotalSegmentator-style label volume (NIfTI) of --ct")
+    parser.add_argument("--iterations", type=check.integer(1, 10_000_000), default=6000,
+                        help="training iterations (default 6000)")
+    parser.add_argument("--size", type=check.power_of_two(32, 1024), default=128,
+                        help="patch side in pixels, a power of 2 (default 128)")
+    parser.add_argument("--ngf", type=check.integer(1, 512), default=24, help="generator base width (default 24)")
+    parser.add_argument("--ndf", type=check.integer(1, 512), default=32, help="discriminator base width (default 32)")
+    parser.add_argument("--batch", type=check.integer(1, 1024), default=8, help="batch size (default 8)")
+    parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
+                        help="seed of every random draw (default 0)")
+    parser.add_argument("--threads", type=check.integer(0, 256), default=0, help="torch threads (default: all cores)")
+    parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
+                        help="adversarial loss weight (0: L1 only)")
+    parser.add_argument("--init-from", type=check.input_path("dir"),
+                        help="start the generator from this run folder's best.pt (fine-tuning)")
+    parser.add_argument("--train-variants", type=check.integer(0, 1000), default=0,
                         help="use only the first N training variants (default: all)")
-    parser.add_argument("--out", help="run folder (default: <cache>/translator_runs/<view>-<size>-<ngf>)")
-    parser.add_argument("--export", help="write the best model as weights to PATH ('package': the shipped "
-                                         "weights of this install)")
+    parser.add_argument("--out", type=check.output_dir,
+                        help="run folder (default: <cache>/translator_runs/<view>-<size>-<ngf>)")
+    parser.add_argument("--export", type=_export_path,
+                        help="write the best model as weights to PATH ('package': the shipped "
+                             "weights of this install)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
+def _export_path(text):
+    """``--export``: ``package`` or a weights file to write."""
+    return text if text == "package" else check.output_file(text)
+
+
 def _validate(args):
-    if args.size < 32 or args.size & (args.size - 1):
-        raise SystemExit(f"xdrr train translator: --size must be a power of 2 >= 32, got {args.size}")
-    for name in ("iterations", "ngf", "ndf", "batch"):
-        if getattr(args, name) < 1:
-            raise SystemExit(f"xdrr train translator: --{name} must be >= 1")
     if bool(args.ct) != bool(args.labels):
-        raise SystemExit("xdrr train translator: --ct and --labels go together")
+        raise check.UsageError("--ct and --labels go together")
 
 
 def run(args):
