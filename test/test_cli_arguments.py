@@ -1,0 +1,121 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
+"""Every ``xdrr`` subcommand checks its numbers and paths before any work: a bad invocation, run in-process
+(``xdrr_ros.cli.main``), exits with status 2 and ONE line on stderr, ``xdrr <cmd>: argument --x: why``,
+naming the argument, and writes nothing. A good invocation still works."""
+from __future__ import annotations
+
+import pytest
+
+from xdrr_ros.cli import COMMANDS, main
+
+# (argv with {tmp} = an empty folder, {file} = a regular file in it, {missing} = a path that does not exist,
+#  the argument the message must name)
+BAD = [
+    ("simulate --cobb 200 --out {tmp}/sim", "--cobb"),
+    ("simulate --cobb nan --out {tmp}/sim", "--cobb"),
+    ("simulate --seed -1 --out {tmp}/sim", "--seed"),
+    ("simulate --size 10 --out {tmp}/sim", "--size"),
+    ("simulate --apex T13 --out {tmp}/sim", "--apex"),
+    ("simulate --half-span 0 --out {tmp}/sim", "--half-span"),
+    ("simulate --jitter-deg -1 --out {tmp}/sim", "--jitter-deg"),
+    ("simulate --scatter 1.5 --out {tmp}/sim", "--scatter"),
+    ("simulate --photons -5 --out {tmp}/sim", "--photons"),
+    ("simulate --patch-size 0 --out {tmp}/sim", "--patch-size"),
+    ("simulate --out {file}/sim", "--out"),
+    ("simulate --out {file}", "--out"),
+    ("bench render --sizes 0 --json {tmp}/r.json", "--sizes"),
+    ("bench render --sizes 128,abc --json {tmp}/r.json", "--sizes"),
+    ("bench render --backends vulkan --json {tmp}/r.json", "--backends"),
+    ("bench render --seconds inf --json {tmp}/r.json", "--seconds"),
+    ("bench render --threads 0 --json {tmp}/r.json", "--threads"),
+    ("bench render --json {file}/r.json", "--json"),
+    ("bench register --metric foo --json {tmp}/r.json", "--metric"),
+    ("bench register --trials -1 --json {tmp}/r.json", "--trials"),
+    ("bench register --level Q1 --json {tmp}/r.json", "--level"),
+    ("bench register --popsizes 2 --json {tmp}/r.json", "--popsizes"),
+    ("bench register --field-mm 0 --json {tmp}/r.json", "--field-mm"),
+    ("bench replay --rate 0 --json {tmp}/r.json", "--rate"),
+    ("bench replay --messages 0 --json {tmp}/r.json", "--messages"),
+    ("bench replay --json {tmp}", "--json"),
+    ("bench phantom --size 99999 --json {tmp}/r.json", "--size"),
+    ("bench phantom --repeats 0 --json {tmp}/r.json", "--repeats"),
+    ("evaluate separation --trials 0 --json {tmp}/t.json", "--trials"),
+    ("evaluate separation --levels T1,Q1 --json {tmp}/t.json", "--levels"),
+    ("evaluate separation --metrics NCC,FOO --json {tmp}/t.json", "--metrics"),
+    ("evaluate separation --popsize 1 --json {tmp}/t.json", "--popsize"),
+    ("evaluate separation --restarts 99 --json {tmp}/t.json", "--restarts"),
+    ("evaluate separation --json {tmp}", "--json"),
+    ("evaluate translator --variants 0 --json {tmp}/t.json", "--variants"),
+    ("evaluate translator --json {file}/t.json", "--json"),
+    ("evaluate target --metrics FOO --json {tmp}/t.json", "--metrics"),
+    ("evaluate target --targets bar --json {tmp}/t.json", "--targets"),
+    ("evaluate target --uncertainty -1 --json {tmp}/t.json", "--uncertainty"),
+    ("evaluate target --levels Q1 --json {tmp}/t.json", "--levels"),
+    ("evaluate pipeline --workers 0 --json {tmp}/t.json", "--workers"),
+    ("evaluate pipeline --weights-dir {missing} --json {tmp}/t.json", "--weights-dir"),
+    ("evaluate pipeline --metric foo --json {tmp}/t.json", "--metric"),
+    ("evaluate pipeline --detection-sd -1 --json {tmp}/t.json", "--detection-sd"),
+    ("evaluate update --updates 0 --json {tmp}/t.json", "--updates"),
+    ("evaluate update --workers 0 --json {tmp}/t.json", "--workers"),
+    ("evaluate all --only foo --out {tmp}/r", "--only"),
+    ("evaluate all --out {file}/r", "--out"),
+    ("train translator --view pa --size 100 --out {tmp}/run", "--size"),
+    ("train translator --view pa --batch 0 --out {tmp}/run", "--batch"),
+    ("train translator --view pa --gan-weight -1 --out {tmp}/run", "--gan-weight"),
+    ("train translator --view pa --ct {missing} --labels {missing}", "--ct"),
+    ("train translator --view pa --ct {file} --out {tmp}/run", "--ct and --labels"),
+    ("train translator --view pa --export {tmp}", "--export"),
+    ("train translator --view xray", "--view"),
+    ("demo --levels T1,Q3 --out {tmp}/demo", "--levels"),
+    ("demo --cobb 200 --out {tmp}/demo", "--cobb"),
+    ("demo --out {file}/demo", "--out"),
+    ("session --rate 0 --out {tmp}/run", "--rate"),
+    ("session --timeout 0 --out {tmp}/run", "--timeout"),
+    ("session --bag {missing} --out {tmp}/run", "--bag"),
+    ("session --out {file}/run", "--out"),
+    ("record --output {file}", "--output"),
+    ("record --compression xz --output {tmp}/bag", "--compression"),
+    ("bag phantom --pairs 0 --out {tmp}/bag", "--pairs"),
+    ("bag phantom --period 0 --out {tmp}/bag", "--period"),
+    ("bag phantom --cobb 200 --out {tmp}/bag", "--cobb"),
+    ("bag phantom --out {file}/bag", "--out"),
+    ("bag phantom --seed 100 --out {tmp}/bag", "--seed"),     # a translator training variant
+    ("replay {missing}", "bag"),
+    ("replay {tmp} --rate 0", "--rate"),
+    ("replay {tmp} --delay -1", "--delay"),
+    ("replay {tmp} --start-offset -5", "--start-offset"),
+]
+
+
+def _argv(template, tmp_path):
+    (tmp_path / "a_file").write_text("x")
+    paths = {"tmp": tmp_path, "file": tmp_path / "a_file", "missing": tmp_path / "missing"}
+    return [w.format(**paths) for w in template.split()]
+
+
+@pytest.mark.parametrize("template,argument", BAD, ids=[t for t, _ in BAD])
+def test_bad_invocation_one_line_status_2_nothing_written(tmp_path, capsys, template, argument):
+    argv = _argv(template, tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    words = [w for w in argv if not w.startswith("-")][:2]
+    command = " ".join(words if tuple(words) in COMMANDS else words[:1])
+    assert e.value.code == 2, err
+    assert err.endswith("\n") and err.count("\n") == 1, err
+    assert err.startswith(f"xdrr {command}: ") and argument in err, err
+    assert "Traceback" not in err
+    assert sorted(tmp_path.rglob("*")) == before                 # nothing written
+
+
+def test_every_command_is_in_the_table():
+    tried = {tuple(w for w in t.split()[:2] if not w.startswith(("-", "{"))) for t, _ in BAD}
+    tried = {w if w in COMMANDS else w[:1] for w in tried}
+    assert set(COMMANDS) == tried
+
+
+def test_good_invocation_still_works(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["bench", "replay", "--messages", "5", "--period", "0.02", "--json", str(out)]) == 0
+    assert out.exists() and '"received": 5' in out.read_text()
