@@ -46,16 +46,16 @@ def context():
     ctx.try_shutdown()
 
 
-def _rejected(node, feed, case, good=None):
-    """Feed ``case``'s message to ``feed``; assert exactly one ERROR reject naming it and a small peak."""
-    msg = case.build(good)
+def _rejected(node, feed, hostile, good=None):
+    """Feed ``hostile``'s message to ``feed``; assert exactly one ERROR reject naming it and a small peak."""
+    msg = hostile.build(good)
     before = node.rejected
     _, peak = peak_increase(lambda: feed(msg))
     status = node.diagnostics.stage_status("input")
-    assert node.rejected == before + 1, case.name
-    assert status.level == DiagnosticStatus.ERROR and case.expect in status.message, status.message
+    assert node.rejected == before + 1, hostile.name
+    assert status.level == DiagnosticStatus.ERROR and hostile.expect in status.message, status.message
     assert len(status.message) < MAX_MESSAGE, status.message[:200]
-    assert peak < PEAK_LIMIT, f"{case.name}: the rejection allocated {peak / MIB:.0f} MiB"
+    assert peak < PEAK_LIMIT, f"{hostile.name}: the rejection allocated {peak / MIB:.0f} MiB"
 
 
 @pytest.fixture(scope="module")

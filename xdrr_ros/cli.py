@@ -21,6 +21,7 @@ COMMANDS = {
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
     ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
+    ("bench", "hostile"): ("xdrr_ros.nodes.hostile_bench", "peak memory while the nodes reject hostile input"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
     ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),

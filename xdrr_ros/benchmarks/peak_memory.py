@@ -1,9 +1,8 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Peak resident memory of one call (Linux): ``VmHWM`` of ``/proc/self/status``, reset before the call by
-writing ``5`` to ``/proc/self/clear_refs``; ``resource.getrusage`` gives the process's peak so far."""
+writing ``5`` to ``/proc/self/clear_refs`` (which resets ``resource.getrusage``'s ``ru_maxrss`` too, so
+that no longer gives the process's lifetime peak once this is used)."""
 from __future__ import annotations
-
-import resource
 
 STATUS = "/proc/self/status"
 CLEAR_REFS = "/proc/self/clear_refs"
@@ -40,8 +39,3 @@ def peak_increase(fn):
     before = status_bytes("VmRSS")
     result = fn()
     return result, max(0, status_bytes("VmHWM") - before)
-
-
-def process_peak_bytes() -> int:
-    """The process's peak resident size since it started (``ru_maxrss``)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

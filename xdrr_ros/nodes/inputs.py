@@ -74,7 +74,8 @@ def xray_view(msg, topic: str, max_pixels: int | None = None):
         raise InputError(topic, "CameraInfo.p has non-finite entries")
     check_pixels(msg.width, msg.height, max_pixels, topic, "CameraInfo's detector", "max_image_pixels")
     try:
-        view = camera_info_to_projection(msg)
+        with np.errstate(over="ignore", invalid="ignore"):  # a P near 1e308 overflows det(); refused below
+            view = camera_info_to_projection(msg)
     except MessageConversionError as e:
         raise InputError(topic, str(e)) from None
     except ValueError as e:  # degenerate P
