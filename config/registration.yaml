@@ -20,3 +20,5 @@ registration_node:
     warm_start_max_age: 30.0     # s (by stamp)
     marker_faces: 1500           # faces per vertebra marker; 0 = no markers
     tf_prefix: "vertebra_"       # TF child frame = <tf_prefix><label>
+    max_patch_pixels: 1048576    # most pixels (width x height) of a DRR patch (1024^2); larger: rejected
+    max_mesh_faces: 1000000      # most triangles (and vertices) of an initial model's message mesh; larger: rejected

@@ -13,3 +13,5 @@ translator_node:
     mesh_source: "auto"          # auto | message | phantom_ct: meshes that size each vertebra's patch
     image_reliability: "reliable"  # reliable | best_effort (QoS of the X-ray subscriptions)
     threads: 0                   # torch threads (0 = default)
+    max_image_pixels: 16777216   # most pixels (width x height) of an X-ray image / its CameraInfo (4096^2); larger: rejected
+    max_mesh_faces: 1000000      # most triangles (and vertices) of an initial model's message mesh; larger: rejected
