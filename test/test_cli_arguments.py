@@ -39,6 +39,8 @@ BAD = [
     ("bench replay --json {tmp}", "--json"),
     ("bench phantom --size 99999 --json {tmp}/r.json", "--size"),
     ("bench phantom --repeats 0 --json {tmp}/r.json", "--repeats"),
+    ("bench hostile --mesh-faces 0 --json {tmp}/h.json", "--mesh-faces"),
+    ("bench hostile --json {file}/h.json", "--json"),
     ("evaluate separation --trials 0 --json {tmp}/t.json", "--trials"),
     ("evaluate separation --levels T1,Q1 --json {tmp}/t.json", "--levels"),
     ("evaluate separation --metrics NCC,FOO --json {tmp}/t.json", "--metrics"),
