@@ -63,6 +63,8 @@ def image_cases(topic: str, gigabyte: bool = False) -> list[Case]:
                 lambda good=None: image_claiming(HUGE_SIDE, HUGE_SIDE), "max_image_pixels"),
            Case("Image claiming 4294967295x4294967295", topic,
                 lambda good=None: image_claiming(2 ** 32 - 1, 2 ** 32 - 1), "max_image_pixels"),
+           Case("Image claiming -20000x20000 (a uint32 field set negative)", topic,
+                lambda good=None: image_claiming(-HUGE_SIDE, HUGE_SIDE), "negative size", large=True),
            Case("Image 64x64 with step 2^31 (data not step x height)", topic, _lying_step,
                 "expected step x height"),
            Case("Image with a 10 kB encoding", topic, _long_encoding, CLIPPED),
@@ -120,6 +122,8 @@ def camera_info_cases(topic: str) -> list[Case]:
             case("CameraInfo P with NaN", lambda m, p: p.__setitem__((1, 2), np.nan), "non-finite"),
             case("CameraInfo P with -inf", lambda m, p: p.__setitem__((2, 3), -np.inf), "non-finite"),
             case("CameraInfo 0x0 detector", _detector(0, 0), "positive"),
+            Case("CameraInfo -1x-1 detector (uint32 fields set negative)", topic,
+                 lambda good: _with_p(good, _detector(-1, -1)), "negative size", large=True),
             case("CameraInfo 4294967295x4294967295 detector", _detector(2 ** 32 - 1, 2 ** 32 - 1),
                  "max_image_pixels")]
 

@@ -46,8 +46,10 @@ class InputError(ValueError):
 
 
 def check_pixels(width: int, height: int, max_pixels: int | None, topic: str, what: str, parameter: str):
-    """Raise InputError when ``width`` x ``height`` exceeds ``max_pixels`` (None: no limit), naming the
-    ``parameter`` that sets the limit."""
+    """Raise InputError for a negative size or when ``width`` x ``height`` exceeds ``max_pixels`` (None: no
+    limit), naming the ``parameter`` that sets the limit."""
+    if int(width) < 0 or int(height) < 0:  # uint32 fields, but rclpy does not check them by default
+        raise InputError(topic, f"{what} has a negative size {width}x{height}")
     if max_pixels is not None and int(width) * int(height) > max_pixels:
         raise InputError(topic, f"{what} is {width}x{height} = {int(width) * int(height)} pixels, more than "
                                 f"{parameter} = {max_pixels}")
