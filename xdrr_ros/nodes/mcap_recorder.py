@@ -29,6 +29,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import cli_args as check
 from . import diagnostics as diag
 from . import discovery
 from .mcap_bag import BagWriter
@@ -175,7 +176,8 @@ class McapRecorder(Node):
 
 def add_arguments(parser):
     """``xdrr record`` arguments."""
-    parser.add_argument("--output", default="", help="bag folder (default runs/<UTC timestamp>/bag)")
+    parser.add_argument("--output", type=check.output_dir, default="",
+                        help="bag folder (default runs/<UTC timestamp>/bag)")
     parser.add_argument("--topics", nargs="*", default=[], help="topics to record (default all)")
     parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
     parser.add_argument("--chunk-size", type=int, default=1 << 20, help="bytes after which a chunk is written")
