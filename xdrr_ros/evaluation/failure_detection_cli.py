@@ -15,30 +15,33 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
 from . import failure_detection as fd
 
 DEFAULT_LEVELS = ("T4", "T8", "T11", "L1")
 
 
 def add_arguments(parser):
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed of the test variants (default 0)")
-    parser.add_argument("--calibration-seed", type=int, default=1,
+    parser.add_argument("--seed", type=check.integer(0, 10 ** 6), default=0, help="evaluation seed of the test variants (default 0)")
+    parser.add_argument("--calibration-seed", type=check.integer(0, 10 ** 6), default=1,
                         help="evaluation seed of the calibration variants (default 1; must differ from --seed)")
-    parser.add_argument("--variants", type=int, default=2, help="variants per set (default 2)")
-    parser.add_argument("--trials", type=int, default=2, help="random starts per level (default 2)")
-    parser.add_argument("--levels", default=",".join(DEFAULT_LEVELS), help="comma-separated levels")
-    parser.add_argument("--max-false-ok", type=float, default=0.0,
+    parser.add_argument("--variants", type=check.integer(1, 99), default=2, help="variants per set (default 2)")
+    parser.add_argument("--trials", type=check.integer(1, 1000), default=2, help="random starts per level (default 2)")
+    parser.add_argument("--levels", type=check.level_list, default=",".join(DEFAULT_LEVELS), help="comma-separated levels")
+    parser.add_argument("--max-false-ok", type=check.real(0.0, 0.5), default=0.0,
                         help="share of bad calibration fits allowed to be OK (default 0: none)")
-    parser.add_argument("--json", required=True, help="output JSON path")
-    parser.add_argument("--from-cases", help="refit on the cases of an earlier run's JSON (no registration)")
-    parser.add_argument("--write-calibration", help="write the calibration to PATH ('package': the shipped file)")
+    parser.add_argument("--json", type=check.output_file, required=True, help="output JSON path")
+    parser.add_argument("--from-cases", type=check.input_path("file"), help="refit on the cases of an earlier run's JSON (no registration)")
+    parser.add_argument("--write-calibration", type=_calibration_target, help="write the calibration to PATH ('package': the shipped file)")
+
+
+def _calibration_target(text):
+    return text if text == "package" else check.output_file(text)
 
 
 def _check(args):
     if args.seed == args.calibration_seed:
-        raise SystemExit("xdrr evaluate failures: --calibration-seed must differ from --seed")
-    if args.variants < 1 or args.trials < 1 or not 0.0 <= args.max_false_ok < 1.0:
-        raise SystemExit("xdrr evaluate failures: --variants, --trials >= 1 and 0 <= --max-false-ok < 1")
+        raise check.UsageError("--calibration-seed must differ from --seed (the test variants)")
 
 
 def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance):

@@ -180,8 +180,8 @@ def add_arguments(parser):
                         help="bag folder (default runs/<UTC timestamp>/bag)")
     parser.add_argument("--topics", nargs="*", default=[], help="topics to record (default all)")
     parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
-    parser.add_argument("--chunk-size", type=int, default=1 << 20, help="bytes after which a chunk is written")
-    parser.add_argument("--max-chunk-duration", type=float, default=1.0,
+    parser.add_argument("--chunk-size", type=check.integer(1024, 1 << 30), default=1 << 20, help="bytes after which a chunk is written")
+    parser.add_argument("--max-chunk-duration", type=check.real(0.01, 3600.0), default=1.0,
                         help="seconds after which the open chunk is written: at most this much is lost on SIGKILL")
 
 

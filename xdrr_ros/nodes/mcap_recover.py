@@ -16,6 +16,7 @@ from __future__ import annotations
 import pathlib
 import sys
 
+from .. import cli_args as check
 from .mcap_bag import BagWriter, bag_file
 from .mcap_intact import BagError, IntactReader
 
@@ -56,8 +57,8 @@ def recover(bag, output=None, compression: str = "zstd") -> dict:
 
 def add_arguments(parser):
     """``xdrr bag recover`` arguments."""
-    parser.add_argument("bag", help="bag folder (or .mcap file) left unfinalised or damaged")
-    parser.add_argument("--output", default="", help="new bag folder (default <bag>_recovered)")
+    parser.add_argument("bag", type=check.input_path(), help="bag folder (or .mcap file) left unfinalised or damaged")
+    parser.add_argument("--output", type=check.output_dir, default="", help="new bag folder (default <bag>_recovered)")
     parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
 
 

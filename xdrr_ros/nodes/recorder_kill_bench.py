@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from .. import cli_args as check
 from .mcap_bag import bag_file
 from .mcap_intact import IntactReader
 from .mcap_recover import default_output
@@ -28,11 +29,11 @@ from .mcap_recover import default_output
 
 def add_arguments(parser):
     """``xdrr bench recorder-kill`` arguments."""
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
-    parser.add_argument("--runs", type=int, default=3, help="repeats (default 3)")
-    parser.add_argument("--hz", type=float, default=100.0, help="messages per second (default 100)")
-    parser.add_argument("--kill-after", type=float, default=3.0, help="seconds of stream before SIGKILL")
-    parser.add_argument("--max-chunk-duration", type=float, default=1.0, help="the recorder's parameter")
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--runs", type=check.integer(1, 1000), default=3, help="repeats (default 3)")
+    parser.add_argument("--hz", type=check.real(0.1, 10000.0), default=100.0, help="messages per second (default 100)")
+    parser.add_argument("--kill-after", type=check.real(0.1, 3600.0), default=3.0, help="seconds of stream before SIGKILL")
+    parser.add_argument("--max-chunk-duration", type=check.real(0.01, 3600.0), default=1.0, help="the recorder's parameter")
 
 
 def _child(args):

@@ -21,6 +21,8 @@ import sys
 
 import numpy as np
 
+from .. import cli_args as check
+
 HOST_A = "replay,translator,registration,collector"
 HOST_B = "spine,collector"
 ONE_PROCESS = "replay,translator,registration,spine,collector"
@@ -133,10 +135,10 @@ def latencies(images: dict, regs: dict, spines: dict) -> dict:
 
 def add_arguments(parser):
     """``xdrr bench two-hosts`` arguments."""
-    parser.add_argument("--runs", type=int, default=2, help="runs of each layout (default 2; 2 X-ray pairs each)")
-    parser.add_argument("--max-evaluations", type=int, default=60, help="registration budget per vertebra")
-    parser.add_argument("--bag", default="bags/phantom_seed7", help="the replayed session")
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--runs", type=check.integer(1, 100), default=2, help="runs of each layout (default 2; 2 X-ray pairs each)")
+    parser.add_argument("--max-evaluations", type=check.integer(10, 100000), default=60, help="registration budget per vertebra")
+    parser.add_argument("--bag", type=check.input_path("dir"), default="bags/phantom_seed7", help="the replayed session")
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
 
 
 def run(args):
