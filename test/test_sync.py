@@ -40,9 +40,38 @@ def test_newest_match_is_taken_and_older_removed():
     out = s.add("b", 2.05, "x")
     assert out["a"] == (2.0, 2)
     assert s.pending() == {"a": [], "b": []}                 # the unmatched older 1.0 went with it
+    assert s.drain_dropped() == [("a", 1.0, "older than the set taken")]
     for t in (3.0, 4.0, 5.0, 6.0):
         s.add("a", t, t)
     assert [why for *_, why in s.drain_dropped()] == ["queue full"]
+
+
+def test_every_message_is_accounted_for_and_queues_stay_bounded():
+    """received == matched + dropped + queued per input, over a seeded stream where views go missing, lag or
+    come with stamps out of tolerance; no queue ever holds more than queue_size."""
+    import random
+
+    rng = random.Random(3)
+    s = StampSynchroniser(KEYS, tolerance=0.05, queue_size=3, max_age=1.0)
+    received = dict.fromkeys(KEYS, 0)
+    for i in range(400):
+        t = 0.2 * i
+        for k in KEYS:
+            if rng.random() < 0.15:                               # this view's message lost
+                continue
+            s.add(k, t + (0.3 if rng.random() < 0.05 else 0.0), (k, i))
+            received[k] += 1
+            assert all(len(q) <= 3 for q in s.pending().values())
+    counts = s.counts()
+    drained = s.drain_dropped()
+    assert s.matched > 100
+    for k in KEYS:
+        c = counts[k]
+        assert c["received"] == received[k]
+        assert c["received"] == c["matched"] + sum(c["dropped"].values()) + c["queued"], (k, c)
+        assert c["max_queued"] == 3 == s.queue_size
+        assert sum(c["dropped"].values()) == sum(1 for key, *_ in drained if key == k)
+    assert {why for *_, why in drained} == {"older than the set taken", "queue full", "stale"}
 
 
 def test_bad_arguments():

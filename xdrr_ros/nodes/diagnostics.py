@@ -25,7 +25,8 @@ class DiagnosticsPublisher:
 
     With ``stage`` (:meth:`set`), a node reports one status per processing stage, named
     ``<node>: <stage>`` (e.g. ``translator_node: input``, ``translator_node: translation``); every
-    publication carries all stages' latest statuses."""
+    publication carries all stages' latest statuses. Callables given to :meth:`add_refresh` run before each
+    periodic publication (a stage whose values are counters is brought up to date there)."""
 
     def __init__(self, node, name: str | None = None, period: float = 1.0):
         self._node = node
@@ -33,7 +34,17 @@ class DiagnosticsPublisher:
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, diagnostics_qos())
         self._status = make_status(self._name, STALE, "starting")
         self._stages = {}
-        self._timer = node.create_timer(period, self.publish) if period > 0 else None
+        self._refresh = []
+        self._timer = node.create_timer(period, self._tick) if period > 0 else None
+
+    def add_refresh(self, callback):
+        """Call ``callback()`` before every periodic publication."""
+        self._refresh.append(callback)
+
+    def _tick(self):
+        for callback in self._refresh:
+            callback()
+        self.publish()
 
     @property
     def status(self) -> DiagnosticStatus:
@@ -44,13 +55,14 @@ class DiagnosticsPublisher:
         """The latest status of one stage (None before it was set)."""
         return self._stages.get(stage)
 
-    def set(self, level: bytes, message: str, values=None, stage: str | None = None):
-        """Set the status (of ``stage`` when given) and publish it now."""
+    def set(self, level: bytes, message: str, values=None, stage: str | None = None, publish: bool = True):
+        """Set the status (of ``stage`` when given) and publish it now (``publish``) or with the next period."""
         name = self._name if stage is None else f"{self._name}: {stage}"
         self._status = make_status(name, level, message, values)
         if stage is not None:
             self._stages[stage] = self._status
-        self.publish()
+        if publish:
+            self.publish()
 
     def publish(self):
         """Publish the current status, or every stage's latest status (stamped now)."""

@@ -12,9 +12,9 @@ from . import diagnostics as diag
 
 
 class ManagedNode(LifecycleNode):
-    """The managed nodes' shared behaviour: ``self.diagnostics`` (stages ``lifecycle`` and ``input``), the
-    count of rejected inputs, and the lifecycle transitions around the subclass's ``on_configure`` and
-    :meth:`close` (which releases what configure made)."""
+    """The managed nodes' shared behaviour: ``self.diagnostics`` (stages ``lifecycle``, ``input`` and, for a
+    node with a :meth:`load_counts`, ``load``), the count of rejected inputs, and the lifecycle transitions
+    around the subclass's ``on_configure`` and :meth:`close` (which releases what configure made)."""
 
     choices: dict = {}  # string parameter -> allowed values (checked on every set)
 
@@ -23,6 +23,23 @@ class ManagedNode(LifecycleNode):
         self.diagnostics = diag.DiagnosticsPublisher(self)
         self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
         self.add_on_set_parameters_callback(self._validate_choices)
+        self.diagnostics.add_refresh(self.report_load)
+
+    def load_counts(self) -> dict | None:
+        """Hook: the ``load`` stage's values (None: no such stage, or not configured). Must hold
+        ``pairs_seen``, ``pairs_done``, ``dropped_pairs`` and ``in_flight`` (seen = done + dropped + in flight)."""
+        return None
+
+    def report_load(self):
+        """Bring the ``load`` stage up to date (published with the next period): OK while no pair was dropped,
+        WARN once one was (load shedding; the counters are cumulative since configure)."""
+        values = self.load_counts()
+        if values is None:
+            return
+        dropped = values["dropped_pairs"]
+        self.diagnostics.set(diag.WARN if dropped else diag.OK,
+                             f"{values['pairs_seen']} pairs seen: {values['pairs_done']} done, {dropped} dropped "
+                             f"(load shedding), {values['in_flight']} in flight", values, stage="load", publish=False)
 
     def _validate_choices(self, params):
         from rcl_interfaces.msg import SetParametersResult

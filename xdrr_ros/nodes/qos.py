@@ -20,6 +20,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 SENSOR_DATA_DEPTH = 5
+XRAY_DEPTH = 2
 RESULT_DEPTH = 10
 
 
@@ -29,7 +30,7 @@ def sensor_data_qos(depth: int = SENSOR_DATA_DEPTH) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def xray_qos(reliable: bool = True, depth: int = 2) -> QoSProfile:
+def xray_qos(reliable: bool = True, depth: int = XRAY_DEPTH) -> QoSProfile:
     """X-ray images and camera infos: KEEP_LAST depth, RELIABLE (or BEST_EFFORT), VOLATILE."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,

@@ -6,7 +6,8 @@ Subscribes ``xdrr/drr_patches`` (``DrrPatchArray``, reliable) and ``xdrr/initial
 the middle channel of both views (core: ``registration.VertebraRegistrar``, CMA-ES on the mesh DRR: EGL
 renderer on a GPU, the C rasteriser on CPU) in a background thread, so parameter and lifecycle services
 stay responsive; ``workers`` > 1 spreads the vertebrae over threads (CPU backend). While a frame is being
-registered only the newest waiting array is kept. A recent usable result (OK / LOW_CONFIDENCE, at most
+registered only the newest waiting array is kept (:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`: an
+older waiting one is superseded and counted). A recent usable result (OK / LOW_CONFIDENCE, at most
 ``warm_start_max_age`` s older than the new pair) is the start of the next registration (warm start).
 
 Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one per vertebra with a valid
@@ -17,13 +18,13 @@ labels are in the registrations and the TF child frames), ``xdrr/vertebra_marker
 TRIANGLE_LIST, green OK / amber LOW_CONFIDENCE / red FAILED / grey SKIPPED) and ``/tf`` (``tf2_msgs/TFMessage``:
 ``frame_id`` -> ``<tf_prefix><label>`` for the usable fits; only when tf2_msgs is installed).
 ``/diagnostics`` stages: ``lifecycle``, ``input`` (an ERROR per rejected input naming it), ``registration``
-(per-vertebra status and seconds, the frame's total).
+(per-vertebra status and seconds, the frame's total), ``load`` (every patch array accounted for, see
+:meth:`RegistrationNode.load_counts`).
 """
 from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -38,8 +39,10 @@ from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, stamp_to_seconds
 from .inputs import InputError, patch_array
 from .model_library import SOURCES, MeshLibrary
+from .newest_only import NewestOnlyWorker
 from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
-from .qos import latched_qos, result_qos
+from .qos import RESULT_DEPTH, latched_qos, result_qos
+from .sequence_gaps import SequenceGaps
 
 VIEWS = ("pa", "lat")
 PATCHES_TOPIC = "xdrr/drr_patches"
@@ -85,8 +88,7 @@ class RegistrationNode(ManagedNode):
         _declare_parameters(self)
         self.models, self.last_results, self.last_output = None, {}, None
         self.frames_done = 0
-        self._frames, self._job, self._pending, self._busy = None, None, None, False
-        self._lock = threading.Lock()
+        self._frames, self._job, self._worker, self._gaps, self._arrays_rejected = None, None, None, None, 0
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
         autostart(self)
 
@@ -114,6 +116,8 @@ class RegistrationNode(ManagedNode):
         self._library = MeshLibrary(self._p("mesh_source"))
         self._library.preload()  # the CT meshes: heavy start-up belongs to configure
         self._job = ThreadPoolExecutor(1, thread_name_prefix="xdrr_frame")
+        self._worker = NewestOnlyWorker(lambda frame: self._register(*frame), self._job.submit, self._frame_failed)
+        self._gaps, self._arrays_rejected = SequenceGaps(), 0
         q = result_qos()
         self._pubs = {"registrations": self.create_lifecycle_publisher(VertebraRegistrationArray,
                                                                        OUT_TOPICS["registrations"], q),
@@ -133,7 +137,7 @@ class RegistrationNode(ManagedNode):
         """Wait for the frame under way, stop the threads, destroy publishers and subscriptions."""
         if self._job is not None:
             self._job.shutdown(wait=True, cancel_futures=True)
-            self._job = None
+            self._job, self._worker = None, None
         if self._frames is not None:
             self._frames.close()
             self._frames = None
@@ -145,8 +149,7 @@ class RegistrationNode(ManagedNode):
 
     def idle(self) -> bool:
         """True when no frame is being registered or waiting."""
-        with self._lock:
-            return not self._busy and self._pending is None
+        return self._worker is None or self._worker.idle()
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def _models_changed(self, models):
@@ -154,8 +157,20 @@ class RegistrationNode(ManagedNode):
         if self._job is not None:  # add them to the job thread's renderer before the first pair
             self._job.submit(self._frames.prepare)
 
-    def _on_patches(self, msg):
-        if lifecycle_state(self) != "active" or self._job is None:
+    def _on_patches(self, msg, info):
+        if self._worker is None:
+            return None
+        self._gaps.add(info.get("publication_sequence_number"))
+        frame = self._checked_frame(msg)
+        if frame is None:
+            self._arrays_rejected += 1
+        elif self._worker.offer(frame):
+            self.get_logger().warning("registration busy: an older waiting patch array is dropped")
+        return None
+
+    def _checked_frame(self, msg):
+        """(header, {label: patches}) of the valid vertebrae of a patch array, or None (reported)."""
+        if lifecycle_state(self) != "active":
             return None
         if not self.models:
             return self._reject(f"patch array dropped: no initial models received on {MODELS_TOPIC}", MODELS_TOPIC)
@@ -168,31 +183,30 @@ class RegistrationNode(ManagedNode):
             del pairs[label]
         for reason in rejected:
             self._reject(reason, PATCHES_TOPIC)
-        if not pairs:
+        return (msg.header, pairs) if pairs else None
+
+    def _frame_failed(self, frame, error):
+        # a failing frame must not stop the node: reported, the waiting one goes on
+        self.get_logger().error(f"registration of a frame failed: {error!r}")
+        self.diagnostics.set(diag.ERROR, f"registration failed: {error!r}", stage="registration")
+
+    def load_counts(self):
+        """Every patch array (one per X-ray pair): ``pairs_seen`` (arrays the translator sent since the first
+        one received) = ``pairs_done`` (registered) + ``dropped_pairs`` + ``in_flight``; the drops: lost below
+        the application (sequence gaps), rejected (no valid vertebra, no models, inactive), superseded while a
+        frame was being registered (at most ``frames_waiting_bound`` waits), failed."""
+        if self._worker is None:
             return None
-        self._enqueue((msg.header, pairs))
-        return None
-
-    def _enqueue(self, frame):
-        with self._lock:
-            if self._busy:
-                if self._pending is not None:
-                    self.get_logger().warning("registration busy: an older waiting patch array is dropped")
-                self._pending = frame
-                return
-            self._busy = True
-        self._job.submit(self._run_frames, frame)
-
-    def _run_frames(self, frame):
-        while frame is not None:
-            try:
-                self._register(*frame)
-            except Exception as e:  # noqa: BLE001 - a failing frame must not stop the node
-                self.get_logger().error(f"registration of a frame failed: {e!r}")
-                self.diagnostics.set(diag.ERROR, f"registration failed: {e!r}", stage="registration")
-            with self._lock:
-                frame, self._pending = self._pending, None
-                self._busy = frame is not None
+        work = self._worker.counts()
+        dropped = {"lost_dds": self._gaps.lost, "rejected": self._arrays_rejected, "superseded": work["superseded"],
+                   "failed": work["failed"]}
+        values = {f"dropped_{k}": v for k, v in dropped.items()}
+        values.update({"pairs_seen": self._gaps.published, "pairs_done": work["processed"],
+                       "dropped_pairs": sum(dropped.values()), "in_flight": work["waiting"] + work["running"],
+                       "arrays_received": self._gaps.received, "frames_waiting": work["waiting"],
+                       "frames_max_waiting": work["max_waiting"], "frames_waiting_bound": work["waiting_bound"],
+                       "dds_history_depth": RESULT_DEPTH})
+        return values
 
     # --- work (job thread) ----------------------------------------------------------------------------------
     def _start_pose(self, label, stamp):

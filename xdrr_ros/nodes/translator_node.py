@@ -8,19 +8,25 @@ RELIABLE by default, see there why; ``image_reliability: best_effort`` for senso
 paired by stamp (:class:`~xdrr_ros.nodes.sync.StampSynchroniser`, ``sync_tolerance`` seconds, sets older than
 ``max_age`` seconds behind the newest stamp dropped as stale). Each pair is cropped and translated about the
 latest initial models (core: ``translation.translator.Translator``) and published on ``xdrr/drr_patches``
-(``DrrPatchArray``, RELIABLE; header = the PA image's stamp, frame = ``frame_id``).
+(``DrrPatchArray``, RELIABLE; header = the PA image's stamp, frame = ``frame_id``). Translation runs in a
+background thread; while it is busy only the newest complete set waits
+(:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`), so a pair rate above the translation rate is shed,
+never queued.
 
 Lifecycle: configure loads the weights (the heavy part) and creates the publisher and subscriptions;
 activate starts processing; ``autostart`` (default true) does both at start-up. Bad input (wrong encoding,
 NaN/Inf, image size not matching its CameraInfo, missing or degenerate P, a view missing or stale,
 mismatched stamps, unknown labels, empty or duplicated model arrays) is logged and reported as ERROR on
 ``/diagnostics`` (stage ``input``) naming the topic; nothing is published for it and the next valid input is
-processed. Stages on ``/diagnostics``: ``lifecycle``, ``input``, ``translation`` (with its timing).
+processed. Stages on ``/diagnostics``: ``lifecycle``, ``input``, ``translation`` (with its timing), ``load``
+(every pair accounted for, see :meth:`TranslatorNode.load_counts` and docs/reliability.md).
 """
 from __future__ import annotations
 
 import sys
 import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 
 from rclpy.lifecycle import TransitionCallbackReturn
 from sensor_msgs.msg import CameraInfo, Image
@@ -30,8 +36,10 @@ from . import diagnostics as diag
 from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
 from .inputs import InputError, check_image_matches_view, xray_image, xray_view
 from .model_library import SOURCES, MeshLibrary
+from .newest_only import NewestOnlyWorker
 from .node_base import ManagedNode, autostart, declare, run_node
-from .qos import latched_qos, result_qos, xray_qos
+from .qos import XRAY_DEPTH, latched_qos, result_qos, xray_qos
+from .sequence_gaps import SequenceGaps
 from .sync import StampSynchroniser
 
 VIEWS = ("pa", "lat")
@@ -39,6 +47,7 @@ INPUT_TOPICS = {(v, kind): f"xray/{v}/{kind}" for v in VIEWS for kind in ("image
 MODELS_TOPIC = "xdrr/initial_models"
 PATCHES_TOPIC = "xdrr/drr_patches"
 CHOICES = {"mesh_source": SOURCES, "image_reliability": ("reliable", "best_effort")}
+SYNC_QUEUE = 5  # messages held per X-ray input while its set is incomplete
 
 
 class TranslatorNode(ManagedNode):
@@ -68,6 +77,7 @@ class TranslatorNode(ManagedNode):
         self.last_patches = None
         self.processed = 0
         self._subs, self._pub, self._sync, self._library = [], None, None, None
+        self._job, self._worker, self._gaps, self._invalid, self._sets_rejected = None, None, {}, Counter(), 0
         autostart(self)
 
     # --- lifecycle ------------------------------------------------------------------------------------------
@@ -86,7 +96,11 @@ class TranslatorNode(ManagedNode):
             return TransitionCallbackReturn.FAILURE
         self._library = MeshLibrary(self._p("mesh_source"))
         self._library.preload()  # the CT meshes: heavy start-up belongs to configure
-        self._sync = StampSynchroniser(INPUT_TOPICS, float(self._p("sync_tolerance")), 5, float(self._p("max_age")))
+        self._sync = StampSynchroniser(INPUT_TOPICS, float(self._p("sync_tolerance")), SYNC_QUEUE,
+                                       float(self._p("max_age")))
+        self._job = ThreadPoolExecutor(1, thread_name_prefix="xdrr_translate")
+        self._worker = NewestOnlyWorker(self._translate_set, self._job.submit, self._translation_failed)
+        self._gaps, self._invalid, self._sets_rejected = {k: SequenceGaps() for k in INPUT_TOPICS}, Counter(), 0
         self._pub = self.create_lifecycle_publisher(DrrPatchArray, PATCHES_TOPIC, result_qos())
         self._create_subscriptions()
         secs = time.perf_counter() - t0
@@ -99,12 +113,15 @@ class TranslatorNode(ManagedNode):
         qos = xray_qos(self._p("image_reliability") == "reliable")
         for key, topic in INPUT_TOPICS.items():
             kind = Image if key[1] == "image" else CameraInfo
-            self._subs.append(self.create_subscription(kind, topic, lambda m, k=key: self._on_xray(k, m), qos))
+            self._subs.append(self.create_subscription(kind, topic, lambda m, i, k=key: self._on_xray(k, m, i), qos))
         self._subs.append(self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models,
                                                    latched_qos()))
 
     def close(self):
-        """Drop the weights, subscriptions and publisher."""
+        """Wait for the set under way, drop the weights, subscriptions and publisher."""
+        if self._job is not None:
+            self._job.shutdown(wait=True, cancel_futures=True)
+            self._job, self._worker = None, None
         for s in self._subs:
             self.destroy_subscription(s)
         self._subs = []
@@ -117,14 +134,16 @@ class TranslatorNode(ManagedNode):
         return self._state_machine.current_state[1] == "active"
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _on_xray(self, key, msg):
+    def _on_xray(self, key, msg, info):
         topic = self.resolve_topic_name(INPUT_TOPICS[key])
+        if self._sync is None:
+            return None
+        self._gaps[key].add(info.get("publication_sequence_number"))
         try:
             item = xray_image(msg, topic) if key[1] == "image" else xray_view(msg, topic)
         except InputError as e:
+            self._invalid[key] += 1
             return self._reject(str(e), topic)
-        if self._sync is None:
-            return None
         matched = self._sync.add(key, stamp_to_seconds(msg.header.stamp), (msg.header, item))
         dropped = self._sync.drain_dropped()
         if dropped:
@@ -137,20 +156,21 @@ class TranslatorNode(ManagedNode):
         return None
 
     # --- work -----------------------------------------------------------------------------------------------
-    def _translate(self, images, views, header):
+    def _translate(self, images, views, models, header):
         out = []
         for v in VIEWS:
-            patches = self.translator.translate(images[v], v, views[v], self.models, bool(self._p("bone_bright")),
+            patches = self.translator.translate(images[v], v, views[v], models, bool(self._p("bone_bright")),
                                                 int(self._p("uncertainty_passes")))
-            for label in self.models:
+            for label in models:
                 p = patches[label]
                 out.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
                     header.frame_id, header.stamp), p.uncertainty))
         return out
 
-    def _process(self, matched):
+    def _checked_set(self, matched):
+        """(images, views) of a complete set, or None when it cannot be translated (reported)."""
         if not self._active():
-            return
+            return None
         if not self.models:
             return self._reject(f"X-ray set dropped: no initial models received on {MODELS_TOPIC}", MODELS_TOPIC)
         views, images = {}, {}
@@ -161,22 +181,66 @@ class TranslatorNode(ManagedNode):
             except InputError as e:
                 return self._reject(str(e), e.topic)
             views[v], images[v] = view, image
-        t0 = time.perf_counter()
+        return images, views
+
+    def _process(self, matched):
+        """A complete set (executor thread): checked, then handed to the translation thread."""
+        checked = self._checked_set(matched)
+        if checked is None:
+            self._sets_rejected += 1
+            return
         header = make_header(self._p("frame_id"), matched[("pa", "image")][1][0].stamp)
+        self._worker.offer((*checked, self.models, header))
+
+    def _translate_set(self, item):
+        """Translate and publish one set (translation thread)."""
+        images, views, models, header = item
+        t0 = time.perf_counter()
         out = DrrPatchArray(header=header)
-        try:
-            out.patches = self._translate(images, views, header)
-        except Exception as e:  # noqa: BLE001 - a model that does not project, a network error: no crash
-            return self._reject(f"translation of the set stamped {stamp_to_seconds(header.stamp):.3f} s failed: "
-                                f"{e!r}", INPUT_TOPICS[("pa", "image")])
+        out.patches = self._translate(images, views, models, header)
         out.patches.sort(key=lambda m: (_order(m.label), VIEWS.index(m.view_name)))
         secs = time.perf_counter() - t0
         self._pub.publish(out)
         self.last_patches, self.processed = out, self.processed + 1
-        self.diagnostics.set(diag.OK, f"{len(self.models)} vertebrae translated",
+        self.diagnostics.set(diag.OK, f"{len(models)} vertebrae translated",
                              {"translation_s": f"{secs:.4f}", "stamp": f"{stamp_to_seconds(header.stamp):.3f}",
                               "sets_processed": self.processed}, stage="translation")
-        return None
+
+    def _translation_failed(self, item, error):
+        # a model that does not project, a network error: reported, no crash, the next set goes on
+        stamp = stamp_to_seconds(item[3].stamp)
+        self._reject(f"translation of the set stamped {stamp:.3f} s failed: {error!r}", INPUT_TOPICS[("pa", "image")])
+
+    # --- load accounting ------------------------------------------------------------------------------------
+    def load_counts(self):
+        """Every X-ray pair, anchored on its PA image: ``pairs_seen`` (PA images the publisher sent since the
+        first one received) = ``pairs_done`` (translated) + ``dropped_pairs`` + ``in_flight``; the drops by
+        stage: lost below the application (DDS history overwritten, from sequence gaps), invalid, dropped by
+        the synchroniser (incomplete set: queue full, stale, older than the set taken), set rejected, set
+        superseded while translation was busy, translation failed. Per input: received, lost, invalid,
+        synchroniser drops, queued and the most ever queued (bound ``sync_queue_bound``)."""
+        if self._sync is None:
+            return None
+        sync, work = self._sync.counts(), self._worker.counts()
+        values = {}
+        for key, c in sync.items():
+            name, gaps = f"{key[0]}_{key[1]}", self._gaps[key]
+            values.update({f"{name}_received": gaps.received,
+                           f"{name}_dds_lost": gaps.lost if gaps.supported else "unknown",
+                           f"{name}_invalid": self._invalid[key], f"{name}_sync_dropped": sum(c["dropped"].values()),
+                           f"{name}_queued": c["queued"], f"{name}_max_queued": c["max_queued"]})
+        pa = sync[("pa", "image")]
+        dropped = {"lost_dds": self._gaps[("pa", "image")].lost, "invalid": self._invalid[("pa", "image")],
+                   "sync": sum(pa["dropped"].values()), "rejected": self._sets_rejected,
+                   "superseded": work["superseded"], "failed": work["failed"]}
+        values.update({f"dropped_{k}": v for k, v in dropped.items()})
+        values.update({"pairs_seen": self._gaps[("pa", "image")].published, "pairs_done": work["processed"],
+                       "dropped_pairs": sum(dropped.values()),
+                       "in_flight": pa["queued"] + work["waiting"] + work["running"],
+                       "sets_matched": self._sync.matched, "sets_waiting": work["waiting"],
+                       "sets_max_waiting": work["max_waiting"], "sets_waiting_bound": work["waiting_bound"],
+                       "sync_queue_bound": self._sync.queue_size, "dds_history_depth": XRAY_DEPTH})
+        return values
 
 
 def _order(label):
