@@ -22,8 +22,13 @@ class ManagedNode(LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.diagnostics = diag.DiagnosticsPublisher(self)
         self.rejected = 0  # inputs rejected so far (each with an ERROR diagnostic)
+        self._worker = None  # a NewestOnlyWorker when the node works in a background thread
         self.add_on_set_parameters_callback(self._validate_choices)
         self.diagnostics.add_refresh(self.report_load)
+
+    def idle(self) -> bool:
+        """True when nothing is in work or waiting in the node's background thread."""
+        return self._worker is None or self._worker.idle()
 
     def load_counts(self) -> dict | None:
         """Hook: the ``load`` stage's values (None: no such stage, or not configured). Must hold

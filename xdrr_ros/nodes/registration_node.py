@@ -88,7 +88,7 @@ class RegistrationNode(ManagedNode):
         _declare_parameters(self)
         self.models, self.last_results, self.last_output = None, {}, None
         self.frames_done = 0
-        self._frames, self._job, self._worker, self._gaps, self._arrays_rejected = None, None, None, None, 0
+        self._frames, self._job, self._gaps, self._arrays_rejected = None, None, None, 0
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
         autostart(self)
 
@@ -146,10 +146,6 @@ class RegistrationNode(ManagedNode):
         for p in self._pubs.values():
             self.destroy_lifecycle_publisher(p)
         self._subs, self._pubs = [], {}
-
-    def idle(self) -> bool:
-        """True when no frame is being registered or waiting."""
-        return self._worker is None or self._worker.idle()
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def _models_changed(self, models):

@@ -77,7 +77,7 @@ class TranslatorNode(ManagedNode):
         self.last_patches = None
         self.processed = 0
         self._subs, self._pub, self._sync, self._library = [], None, None, None
-        self._job, self._worker, self._gaps, self._invalid, self._sets_rejected = None, None, {}, Counter(), 0
+        self._job, self._gaps, self._invalid, self._sets_rejected = None, {}, Counter(), 0
         autostart(self)
 
     # --- lifecycle ------------------------------------------------------------------------------------------
