@@ -82,32 +82,11 @@ def _wait_for_publishers(node, topics, timeout):
 
 def _start_processes(args, out):
     """translator_node and registration_node as child processes of this interpreter (logs in ``out``)."""
-    import os
-    import subprocess
-    import sys
+    from .node_processes import start_node
 
-    env = dict(os.environ)
-    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # the child bootstraps its own library paths
-    procs = []
-    for module, extra in (("translator_node", [f"weights_dir:={args.weights_dir}"]), ("registration_node", [])):
-        params = sum((["-p", p] for p in ["mesh_source:=phantom_ct", *extra]), [])
-        log = open(out / f"{module}.log", "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", f"xdrr_ros.nodes.{module}", "--ros-args", *params],
-                                      env=env, stdout=log, stderr=subprocess.STDOUT))
-    return procs
-
-
-def _stop_processes(procs):
-    import signal
-    import subprocess
-
-    for p in procs:
-        p.send_signal(signal.SIGINT)
-    for p in procs:
-        try:
-            p.wait(15)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    return [start_node(module, ["mesh_source:=phantom_ct", *extra], out / f"{module}.log")
+            for module, extra in (("translator_node", [f"weights_dir:={args.weights_dir}"] if args.weights_dir else []),
+                                  ("registration_node", []))]
 
 
 def _spin(nodes, pairs, timeout):
@@ -191,6 +170,8 @@ def run(args):
     """``xdrr session``."""
     import rclpy
 
+    from .node_processes import stop_nodes
+
     out = pathlib.Path(args.out or f"runs/{datetime.datetime.now(datetime.timezone.utc):%Y%m%dT%H%M%SZ}")
     out.mkdir(parents=True, exist_ok=True)
     pairs = _pairs_in(args.bag)
@@ -200,13 +181,13 @@ def run(args):
     try:
         nodes = _make_nodes(args, out)
         _spin(nodes, pairs, args.timeout)
-        _stop_processes(procs)
+        stop_nodes(procs)
         monitor = nodes["monitor"]
         summary = _report(out, monitor, nodes["recorder"].bag, time.perf_counter() - t0)
         for n in nodes.values():
             n.destroy_node()
     finally:
-        _stop_processes([p for p in procs if p.poll() is None])
+        stop_nodes(procs)
         rclpy.try_shutdown()
     return 0 if summary["pairs_registered"] == pairs else 1
 
