@@ -288,7 +288,9 @@ def run(args):
         durations = _send(source, ex, args.rate, args.seconds, sampler)
         if not _spin_until(ex, lambda: _drained(source), args.drain, sampler):
             print(f"warning: the nodes were not idle {args.drain} s after the last pair")
-        _spin_until(ex, lambda: False, 2.0 if args.spine else 0.0, sampler)  # the spine of the last result
+        if args.spine:  # the spine of every registration (regularisation trails it by seconds)
+            _spin_until(ex, lambda: len(source.arrivals["spine"]) >= len(source.arrivals["registrations"]), 60.0,
+                        sampler)
         res = _result(args, source, durations, sampler.result(), time.monotonic() - t_start)
         res["logs"] = str(logs)
     finally:
