@@ -119,8 +119,12 @@ def test_registers_to_ground_truth(system, case):
     # a second pair shortly after starts from the last results (warm start)
     probe.patches_pub.publish(patch_array_msg(gt, 2.0))
     assert spin_until(ex, lambda: len(probe.regs) >= 2, 60.0)
-    status = node.diagnostics.stage_status("registration")
-    assert {v.key: v.value for v in status.values}["warm_started"] == " ".join(LEVELS)
+
+    def frame_values():  # the node publishes a frame's results first, then its registration status
+        return {v.key: v.value for v in node.diagnostics.stage_status("registration").values}
+
+    assert spin_until(ex, lambda: frame_values()["frames"] == "2", 10.0)
+    assert frame_values()["warm_started"] == " ".join(LEVELS)
 
 
 def test_bad_patches_are_rejected_and_next_valid_processed(system, case):
