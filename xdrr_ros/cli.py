@@ -22,6 +22,7 @@ COMMANDS = {
     ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
     ("bench", "recorder-kill"): ("xdrr_ros.nodes.recorder_kill_bench", "what a recorder killed with SIGKILL loses"),
     ("bench", "two-hosts"): ("xdrr_ros.nodes.two_hosts", "benchmark the pipeline over two network namespaces"),
+    ("bench", "load"): ("xdrr_ros.nodes.load_bench", "sustained X-ray pairs into the nodes: drops, latency, RSS"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("bench", "hostile"): ("xdrr_ros.nodes.hostile_bench", "peak memory while the nodes reject hostile input"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
