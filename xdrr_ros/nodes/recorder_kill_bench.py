@@ -32,8 +32,10 @@ def add_arguments(parser):
     parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
     parser.add_argument("--runs", type=check.integer(1, 1000), default=3, help="repeats (default 3)")
     parser.add_argument("--hz", type=check.real(0.1, 10000.0), default=100.0, help="messages per second (default 100)")
-    parser.add_argument("--kill-after", type=check.real(0.1, 3600.0), default=3.0, help="seconds of stream before SIGKILL")
-    parser.add_argument("--max-chunk-duration", type=check.real(0.01, 3600.0), default=1.0, help="the recorder's parameter")
+    parser.add_argument("--kill-after", type=check.real(0.1, 3600.0), default=3.0,
+                        help="seconds of stream before SIGKILL")
+    parser.add_argument("--max-chunk-duration", type=check.real(0.01, 3600.0), default=1.0,
+                        help="the recorder's parameter")
 
 
 def _child(args):

@@ -135,9 +135,12 @@ def latencies(images: dict, regs: dict, spines: dict) -> dict:
 
 def add_arguments(parser):
     """``xdrr bench two-hosts`` arguments."""
-    parser.add_argument("--runs", type=check.integer(1, 100), default=2, help="runs of each layout (default 2; 2 X-ray pairs each)")
-    parser.add_argument("--max-evaluations", type=check.integer(10, 100000), default=60, help="registration budget per vertebra")
-    parser.add_argument("--bag", type=check.input_path("dir"), default="bags/phantom_seed7", help="the replayed session")
+    parser.add_argument("--runs", type=check.integer(1, 100), default=2,
+                        help="runs of each layout (default 2; 2 X-ray pairs each)")
+    parser.add_argument("--max-evaluations", type=check.integer(10, 100000), default=60,
+                        help="registration budget per vertebra")
+    parser.add_argument("--bag", type=check.input_path("dir"), default="bags/phantom_seed7",
+                        help="the replayed session")
     parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
 
 
