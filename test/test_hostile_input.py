@@ -70,21 +70,31 @@ def translator(context, tiny_weights, case):  # noqa: F811
     node.destroy_node()
 
 
+def _wait_until(condition, timeout=30.0):
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
 @needs_peak
 @pytest.mark.parametrize("hostile", TRANSLATOR_CASES, ids=[c.name for c in TRANSLATOR_CASES])
 def test_translator_input_rejected(translator, hostile):
     node, models, views = translator
     node._on_models(models)
     rng = np.random.default_rng(len(hostile.name))
-    feeds = {"xray/pa/image": lambda m: node._on_xray(("pa", "image"), m),
-             "xray/pa/camera_info": lambda m: node._on_xray(("pa", "camera_info"), m),
+    feeds = {"xray/pa/image": lambda m: node._on_xray(("pa", "image"), m, {}),
+             "xray/pa/camera_info": lambda m: node._on_xray(("pa", "camera_info"), m, {}),
              "xdrr/initial_models": node._on_models}
     good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models}
     _rejected(node, feeds[hostile.topic], hostile, good.get(hostile.topic))
     node._on_models(models)                                    # the next valid input is processed
     stamp = 100 + node.processed * 10
     for key, m in xray_set(views, float(stamp), rng).items():
-        node._on_xray(key, m)
+        node._on_xray(key, m, {})
+    _wait_until(lambda: node.idle() and node.last_patches is not None
+                and node.last_patches.header.stamp.sec == stamp)  # translation runs in the node's thread
     assert node.last_patches.header.stamp.sec == stamp
     assert sorted({p.label for p in node.last_patches.patches}) == sorted(LEVELS)
 
@@ -107,16 +117,12 @@ def registration(context, reg_case):  # noqa: F811
 @pytest.mark.parametrize("hostile", hi.patch_cases("xdrr/drr_patches"),
                          ids=[c.name for c in hi.patch_cases("xdrr/drr_patches")])
 def test_registration_input_rejected(registration, hostile):
-    import time
-
     node, gt = registration
-    _rejected(node, node._on_patches, hostile, patch_array_msg(gt, 1.0, levels=("T9",)))
+    _rejected(node, lambda m: node._on_patches(m, {}), hostile, patch_array_msg(gt, 1.0, levels=("T9",)))
     assert node.idle()                                         # nothing registered for it
     done = node.frames_done
-    node._on_patches(patch_array_msg(gt, 50.0 + done, levels=("T9",)))
-    deadline = time.monotonic() + 30.0
-    while node.frames_done == done and time.monotonic() < deadline:
-        time.sleep(0.05)
+    node._on_patches(patch_array_msg(gt, 50.0 + done, levels=("T9",)), {})
+    _wait_until(lambda: node.frames_done > done)
     regs = node.last_output["registrations"].registrations
     assert node.frames_done == done + 1 and [r.label for r in regs] == ["T9"]
 

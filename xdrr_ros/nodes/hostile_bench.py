@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from .. import cli_args as check
+from . import discovery
 
 MIB = 1 << 20
 
@@ -52,13 +53,11 @@ def _nodes():
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    import rclpy
-
     from .spine_model_node import SpineModelNode
     from .translator_node import TranslatorNode
 
     ctx = Context()
-    rclpy.init(context=ctx)
+    discovery.init(context=ctx)
     translator = TranslatorNode(context=ctx, parameter_overrides=[Parameter("mesh_source", value="message")])
     spine = SpineModelNode(context=ctx, parameter_overrides=[Parameter("autostart", value=False)])
     return ctx, translator, spine

@@ -29,24 +29,38 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 from xdrr_msgs.msg import DrrPatchArray, SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
 
+from .. import cli_args as check
+from . import discovery
 from .conversions import make_header, stamp_to_seconds
 from .qos import diagnostics_qos, latched_qos, result_qos, xray_qos
 
 NODES = ("translator_node", "registration_node")
 
 
+def _weights_dir(text):
+    return text and check.input_path("dir")(text)
+
+
+def _logs_dir(text):
+    return text and check.output_dir(text)
+
+
 def add_arguments(parser):
     """``xdrr bench load`` arguments."""
-    parser.add_argument("--bag", default="bags/phantom_seed7", help="where the X-ray pair and models come from")
-    parser.add_argument("--rate", type=float, default=5.0, help="X-ray pairs per second (default 5)")
-    parser.add_argument("--seconds", type=float, default=60.0, help="how long pairs are sent (default 60)")
-    parser.add_argument("--json", metavar="OUT", help="write the results as JSON to OUT")
+    parser.add_argument("--bag", type=check.input_path("dir"), default="bags/phantom_seed7",
+                        help="where the X-ray pair and models come from")
+    parser.add_argument("--rate", type=check.real(0.01, 1000.0), default=5.0, help="X-ray pairs per second (default 5)")
+    parser.add_argument("--seconds", type=check.real(0.1, 86400.0), default=60.0,
+                        help="how long pairs are sent (default 60)")
+    parser.add_argument("--json", type=check.output_file, metavar="OUT", help="write the results as JSON to OUT")
     parser.add_argument("--spine", action="store_true", help="run spine_model_node too")
-    parser.add_argument("--weights-dir", default="", help="translator weights ('' = shipped)")
-    parser.add_argument("--max-evaluations", type=int, default=0,
+    parser.add_argument("--weights-dir", type=_weights_dir, default="", help="translator weights ('' = shipped)")
+    parser.add_argument("--max-evaluations", type=check.integer(0, 1000000), default=0,
                         help="registration_node max_evaluations (0 = the core's default)")
-    parser.add_argument("--drain", type=float, default=300.0, help="max seconds to wait for the nodes to finish")
-    parser.add_argument("--logs", default="", help="folder for the nodes' logs (default: a temporary one)")
+    parser.add_argument("--drain", type=check.real(0.0, 86400.0), default=300.0,
+                        help="max seconds to wait for the nodes to finish")
+    parser.add_argument("--logs", type=_logs_dir, default="",
+                        help="folder for the nodes' logs (default: a temporary one)")
 
 
 def bag_pair(bag):
@@ -278,7 +292,7 @@ def run(args):
     models, pair = bag_pair(args.bag)
     t_start = time.monotonic()
     procs = _start(args, logs)
-    rclpy.init()
+    discovery.init()
     try:
         source = LoadSource(models, pair, args.spine)
         ex = SingleThreadedExecutor()
