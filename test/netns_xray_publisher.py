@@ -22,7 +22,7 @@ def _messages(view, sec):
     image = Image(height=SIZE, width=SIZE, encoding="32FC1", step=4 * SIZE, data=bytes(4 * SIZE * SIZE))
     info = CameraInfo(height=SIZE, width=SIZE)
     f, c = 200.0, 0.5 * (SIZE - 1)
-    info.p = [f, 0.0, c, 0.0, 0.0, f, c, 0.0, 0.0, 0.0, 1.0, 1000.0]
+    info.p = [f, 0.0, c, 0.0, 0.0, f, c, 0.0, 0.0, 0.0, 1.0, 1.0]  # P acts on metres: the source 1 m away
     for m in (image, info):
         m.header.frame_id = "xray_world"
         m.header.stamp.sec = sec
