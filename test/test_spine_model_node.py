@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import importlib.util
 
+import time
+
 import numpy as np
 import pytest
 from geometry_msgs.msg import Pose, PointStamped, PoseArray
@@ -142,6 +144,35 @@ def test_registrations_give_the_spine(system):
     probe.centres.publish(PoseArray(header=make_header("xray_world"), poses=[Pose()]))
     probe.picks.publish(PointStamped(header=make_header("odom")))
     assert spin_until(ex, lambda: node.rejected >= 2)
+
+
+def test_close_waits_for_the_regularisation_under_way(system):
+    """Shutdown (close from another thread) during a regularisation: the callback finishes and publishes,
+    nothing raises (before: close emptied the publishers under it, KeyError 'spine')."""
+    import threading
+
+    node, probe, _ = system
+    truth, _, _ = small_case()
+    arr = VertebraRegistrationArray(header=make_header("xray_world", 9.0))
+    for lv in LEVELS:
+        r = VertebraRegistration(header=make_header("xray_world", 9.0), label=lv, status=0, confidence=0.95)
+        r.fitted = r.initial = vertebra_to_msg(truth[lv], make_header("xray_world", 9.0))
+        arr.registrations.append(r)
+    started, plain = threading.Event(), node.core.regularise
+
+    def slow(models, quality):
+        started.set()
+        time.sleep(0.5)
+        return plain(models, quality)
+
+    node.core.regularise = slow
+    errors = []
+    worker = threading.Thread(target=lambda: errors.append(None) if node._on_regs(arr) is None else None)
+    worker.start()
+    assert started.wait(10.0)
+    node.close()
+    worker.join(10.0)
+    assert errors == [None] and node.last_spine.header.stamp.sec == 9 and node.core is None
 
 
 def test_configure_fails_without_the_spine_core(rclpy_context):

@@ -29,6 +29,7 @@ spine package is not installed.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import numpy as np
@@ -101,6 +102,7 @@ class SpineModelNode(ManagedNode):
         declare(self, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
         self.core, self.last_spine = None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
+        self._work_lock = threading.Lock()
         self._library = MeshLibrary("phantom_ct")
         autostart(self)
 
@@ -149,12 +151,13 @@ class SpineModelNode(ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def close(self):
-        """Drop the core, publishers and subscriptions."""
-        for s in self._subs:
-            self.destroy_subscription(s)
-        for p in self._pubs.values():
-            self.destroy_lifecycle_publisher(p)
-        self._subs, self._pubs, self.core = [], {}, None
+        """Drop the core, publishers and subscriptions (after the regularisation under way, if any)."""
+        with self._work_lock:
+            for s in self._subs:
+                self.destroy_subscription(s)
+            for p in self._pubs.values():
+                self.destroy_lifecycle_publisher(p)
+            self._subs, self._pubs, self.core = [], {}, None
 
     # --- initialisation -------------------------------------------------------------------------------------
     def _on_info(self, view, msg):
@@ -209,8 +212,12 @@ class SpineModelNode(ManagedNode):
 
     # --- regularisation -------------------------------------------------------------------------------------
     def _on_regs(self, msg):
-        if lifecycle_state(self) != "active":
-            return None
+        with self._work_lock:  # close() (another thread at shutdown) waits for it
+            if self.core is None or lifecycle_state(self) != "active":
+                return None
+            return self._regularise(msg)
+
+    def _regularise(self, msg):
         try:
             check_count(len(msg.registrations), len(LEVELS), "xdrr/registrations", "registration")
         except InputError as e:
