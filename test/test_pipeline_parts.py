@@ -80,6 +80,15 @@ def test_report_runs_each_command_and_writes_markdown(tmp_path):
     assert "| landmark_mean_mm | 0.5 |" in text and "| seconds_per_update | 1.25 |" in text
 
 
+def test_report_reads_nested_figures():
+    from xdrr_ros.evaluation.report import lookup, section
+
+    doc = {"mean_rms_mm": {"isolated": {"NCC": 0.0812, "NMI": 0.07}}, "pa": {"heldout": {"ssim_mean": 0.6275}}}
+    assert lookup(doc, "pa.heldout.ssim_mean") == 0.6275 and lookup(doc, "pa.train.ssim_mean") is None
+    text = section("table2", "xdrr evaluate separation", doc, "paper", [])
+    assert "| mean_rms_mm.isolated | NCC 0.0812, NMI 0.07 |" in text
+
+
 def test_update_spine_follows_a_small_motion():
     from xdrr_ros.anatomy.vertebra import VertebraModel
     from xdrr_ros.geometry.patch import patch_views

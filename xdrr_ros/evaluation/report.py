@@ -17,11 +17,15 @@ from .. import cli_args as check
 # name -> (command words, reduced arguments, full arguments, headline JSON keys, the paper's figures)
 EXPERIMENTS = {
     "table1": (("evaluate", "translator"), ["--variants", "1"], ["--variants", "3"],
-               ("ms_per_patch", "ms_per_patch_batched"), "Table I: NCC 0.88-0.97, SSIM 0.70-0.93 per segment"),
-    "table2": (("evaluate", "separation"), ["--trials", "3"], ["--trials", "20"], ("mean_rms_mm",),
+               ("pa.heldout.ssim_mean", "pa.heldout.ncc_mean", "lat.heldout.ssim_mean", "lat.heldout.ncc_mean",
+                "pa.heldout.middle_position_gain", "lat.heldout.middle_position_gain", "ms_per_patch",
+                "ms_per_patch_batched"), "Table I: NCC 0.88-0.97, SSIM 0.70-0.93 per segment"),
+    "table2": (("evaluate", "separation"), ["--trials", "3"], ["--trials", "20"],
+               ("mean_rms_mm.isolated", "mean_rms_mm.superimposed", "mean_success_rate.superimposed"),
                "Table II: isolated 0.0-0.3 mm; superimposed NCC 1.5-5.3 mm"),
     "table3": (("evaluate", "target"), ["--trials", "3", "--variants", "1"], ["--trials", "10", "--variants", "2"],
-               ("mean_rms_mm", "success_rate"), "Table III: GAN DRR target + NCC 1.1 mm RMS; X-ray target fails"),
+               ("mean_rms_mm.xray", "mean_rms_mm.translated", "success_rate.translated", "ok_above_2mm.translated"),
+               "Table III: GAN DRR target + NCC 1.1 mm RMS; X-ray target fails"),
     "table4_5": (("evaluate", "pipeline"), ["--variants", "1"], ["--variants", "5"],
                  ("initial", "final", "cobb_error_deg", "avr_error_deg", "kyphosis_error_deg", "seconds_total",
                   "seconds_per_vertebra"),
@@ -41,12 +45,21 @@ def _fmt(value):
     return str(value)
 
 
+def lookup(doc, key):
+    """The value at a dotted ``key`` ("pa.heldout.ssim_mean") of a JSON document, None where missing."""
+    for part in key.split("."):
+        if not isinstance(doc, dict) or part not in doc:
+            return None
+        doc = doc[part]
+    return doc
+
+
 def section(name, command, doc, paper, pictures):
     """Markdown of one experiment."""
     _, _, _, keys, _ = EXPERIMENTS[name]
     lines = [f"## {name}", "", f"`{command}`", "", "| figure | ours | paper |", "|---|---|---|"]
     for i, k in enumerate(keys):
-        lines.append(f"| {k} | {_fmt(doc.get(k)) if doc else 'failed'} | {paper if i == 0 else ''} |")
+        lines.append(f"| {k} | {_fmt(lookup(doc, k)) if doc else 'failed'} | {paper if i == 0 else ''} |")
     lines += [""] + [f"![{p.name}]({p.name})" for p in pictures] + [""]
     return "\n".join(lines)
 
