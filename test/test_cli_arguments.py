@@ -82,6 +82,8 @@ BAD = [
     ("bag phantom --cobb 200 --out {tmp}/bag", "--cobb"),
     ("bag phantom --out {file}/bag", "--out"),
     ("bag phantom --seed 100 --out {tmp}/bag", "--seed"),     # a translator training variant
+    ("bag phantom --seed 150 --out {tmp}/bag", "--seed"),     # reserved for training variants
+    ("train translator --view pa --train-variants 101 --out {tmp}/run", "--train-variants"),
     ("evaluate failures --seed 1 --calibration-seed 1 --json {tmp}/f.json", "--calibration-seed"),
     ("evaluate failures --levels T4,Q1 --json {tmp}/f.json", "--levels"),
     ("evaluate failures --max-false-ok 0.9 --json {tmp}/f.json", "--max-false-ok"),

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
 from xdrr_ros.translation.training import TrainConfig, from_network, to_network, train
@@ -42,3 +43,14 @@ def test_target_scaling_round_trips():
     mm = np.array([0.0, 3.0, 12.0, 23.9])
     np.testing.assert_allclose(from_network(to_network(mm)), mm, atol=1e-5)
     assert to_network(-1.0) == -1.0 and from_network(-3.0) == 0.0
+
+
+def test_training_seeds_come_from_the_reserved_pool():
+    from xdrr_ros.translation import dataset as ds
+
+    assert ds.training_seeds() == ds.TRAIN_SEEDS == tuple(range(100, 116))
+    assert ds.training_seeds(48) == tuple(range(100, 148))
+    evaluated = set(ds.evaluation_seeds(0, 3)) | set(ds.VALIDATION_SEEDS)
+    assert not evaluated & set(ds.TRAIN_SEED_POOL)
+    with pytest.raises(ValueError):
+        ds.training_seeds(101)

@@ -37,9 +37,9 @@ def add_arguments(parser):
 
 
 def _refuse_training_seed(seed):
-    from ..translation.dataset import TRAIN_SEEDS, VALIDATION_SEEDS
+    from ..translation.dataset import TRAIN_SEED_POOL, VALIDATION_SEEDS
 
-    if seed in TRAIN_SEEDS or seed in VALIDATION_SEEDS:
+    if seed in TRAIN_SEED_POOL or seed in VALIDATION_SEEDS:
         raise check.UsageError(f"argument --seed: {seed} is a translator training/validation variant; choose another")
 
 

@@ -4,7 +4,8 @@
 Variants (:func:`variant_recipe`): each seed draws a scoliotic posture (Cobb 0-50 deg either side, apex T5-T10,
 half span 3-5 levels, axial rotation 0.2-0.6 x Cobb), per-vertebra jitter, C-arm jitter and the anatomical
 shape variation of :mod:`xdrr_ros.phantom.shape_variation` (so every variant has its own vertebra shapes).
-Splits by seed: :data:`TRAIN_SEEDS`, :data:`VALIDATION_SEEDS` (model selection); evaluations and the demo
+Splits by seed: :data:`TRAIN_SEEDS` (``--train-variants N``: the first N of :data:`TRAIN_SEED_POOL`),
+:data:`VALIDATION_SEEDS` (model selection); evaluations and the demo
 use other seeds. Splits by level: :data:`HELD_OUT_LEVELS` are never the middle vertebra of a training pair
 (they do appear, partly, as the superior / inferior neighbour of the adjacent levels' patches).
 
@@ -36,11 +37,20 @@ from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
 from .patches import crop_patch, endplate_homography, warp_patch
 
-TRAIN_SEEDS = tuple(range(100, 116))
+TRAIN_SEED_POOL = range(100, 200)          # seeds reserved for training variants (never evaluated on)
+TRAIN_SEEDS = tuple(TRAIN_SEED_POOL[:16])  # the default training set
+
 VALIDATION_SEEDS = (200, 201)
 HELD_OUT_LEVELS = ("T4", "T8", "L1")
 DETECTOR_SIZE = 1024
 DATA_VERSION = "translator-data-1"
+
+
+def training_seeds(n=len(TRAIN_SEEDS)):
+    """The first ``n`` training seeds of :data:`TRAIN_SEED_POOL` (default: :data:`TRAIN_SEEDS`)."""
+    if not 1 <= n <= len(TRAIN_SEED_POOL):
+        raise ValueError(f"between 1 and {len(TRAIN_SEED_POOL)} training variants, got {n}")
+    return tuple(TRAIN_SEED_POOL[:n])
 
 
 @dataclass(frozen=True)

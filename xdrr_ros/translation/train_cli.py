@@ -38,8 +38,8 @@ def add_arguments(parser):
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
                         help="start the generator from this run folder's best.pt (fine-tuning)")
-    parser.add_argument("--train-variants", type=check.integer(0, 1000), default=0,
-                        help="use only the first N training variants (default: all)")
+    parser.add_argument("--train-variants", type=check.integer(1, 100), default=16,
+                        help="training variants: seeds 100 .. 100 + N - 1 (default 16)")
     parser.add_argument("--out", type=check.output_dir,
                         help="run folder (default: <cache>/translator_runs/<view>-<size>-<ngf>)")
     parser.add_argument("--export", type=_export_path,
@@ -76,7 +76,7 @@ def run(args):
                          iterations=args.iterations, seed=args.seed, threads=args.threads,
                          gan_weight=args.gan_weight)
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
-    seeds = ds.TRAIN_SEEDS[:args.train_variants or None]
+    seeds = ds.training_seeds(args.train_variants)
     progress = not args.no_progress
     train_data = ds.load_variants(seeds, progress=progress)
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
