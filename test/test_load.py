@@ -141,8 +141,12 @@ def _send_at_rate(source, ex, first_stamp, pairs=PAIRS):
 def _settle(ex, source, nodes):
     """Spin until every node is idle and its latest published load status holds its final counters."""
     assert spin_until(ex, lambda: all(n.idle() for n in nodes), 60.0)
-    final = {n.get_name(): {k: str(v) for k, v in n.load_counts().items()} for n in nodes}
-    assert spin_until(ex, lambda: all(source.loads.get(k, [None])[-1] == v for k, v in final.items()), 10.0)
+
+    def settled():  # the counters now, not a snapshot: a sample still in flight may land after idle
+        return all(n.idle() and source.loads.get(n.get_name(), [None])[-1]
+                   == {k: str(v) for k, v in n.load_counts().items()} for n in nodes)
+
+    assert spin_until(ex, settled, 20.0)
     return [source.load(n.get_name()) for n in nodes]
 
 
