@@ -66,6 +66,14 @@ def result_features(result, translation_range_mm, rotation_range_deg):
                         rotation_range_deg)
 
 
+def score_and_gate(features):
+    """(score (n,), gated out (n,)) of feature vectors (n, F) or (F,): the smoothed NCC of the worse view,
+    and whether the fit ended on a bound or did not stabilise."""
+    f = np.atleast_2d(np.asarray(features, float))
+    gated = (f[:, FEATURES.index("at_bound")] > 0.5) | (f[:, FEATURES.index("converged")] < 0.5)
+    return f[:, FEATURES.index(SCORE_FEATURE)], gated
+
+
 @dataclass(frozen=True)
 class ConfidenceCalibration:
     """P(error < 2 mm) of a fit from its score (the smoothed NCC of the worse view) with the OK threshold.
@@ -82,21 +90,15 @@ class ConfidenceCalibration:
     features: tuple = FEATURES
     provenance: dict = field(default_factory=dict)
 
-    def _columns(self, features):
-        f = np.atleast_2d(np.asarray(features, float))
-        score = f[:, FEATURES.index(SCORE_FEATURE)]
-        gated = (f[:, FEATURES.index("at_bound")] > 0.5) | (f[:, FEATURES.index("converged")] < 0.5)
-        return score, gated
-
     def probability(self, features):
         """P(error < 2 mm) of feature vectors (n, F) -> (n,), or (F,) -> float."""
-        score, gated = self._columns(features)
+        score, gated = score_and_gate(features)
         p = np.where(gated, 0.0, np.interp(score, self.knots_score, self.knots_probability))
         return float(p[0]) if np.ndim(features) == 1 else p
 
     def ok(self, features):
         """True where a fit passes: not gated out and its score at least the threshold."""
-        score, gated = self._columns(features)
+        score, gated = score_and_gate(features)
         ok = ~gated & (score >= self.score_threshold)
         return bool(ok[0]) if np.ndim(features) == 1 else ok
 
@@ -163,8 +165,7 @@ def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid
     x, y = np.asarray(features, float), np.asarray(good, bool)
     if x.ndim != 2 or x.shape[1] != len(FEATURES) or len(x) != len(y) or len(x) < 2:
         raise ValueError(f"need features (n >= 2, {len(FEATURES)}) and n labels, got {x.shape}, {y.shape}")
-    probe = ConfidenceCalibration((0.0, 1.0), (0.0, 1.0), 0.0)
-    score, gated = probe._columns(x)
+    score, gated = score_and_gate(x)
     kx, kp = isotonic(score[~gated], y[~gated]) if (~gated).any() else (np.array([0.0, 1.0]), np.zeros(2))
     thr = ok_threshold(np.where(gated, -np.inf, score), y, max_false_ok)
     info = {"max_false_ok": max_false_ok, "n": len(x), "n_good": int(y.sum()), "n_gated": int(gated.sum())}
