@@ -49,6 +49,8 @@ BAD = [
     ("evaluate separation --json {tmp}", "--json"),
     ("evaluate translator --variants 0 --json {tmp}/t.json", "--variants"),
     ("evaluate translator --json {file}/t.json", "--json"),
+    ("evaluate translator --views pa,ap --json {tmp}/t.json", "--views"),
+    ("evaluate translator --weights-dir {missing} --json {tmp}/t.json", "--weights-dir"),
     ("evaluate target --metrics FOO --json {tmp}/t.json", "--metrics"),
     ("evaluate target --targets bar --json {tmp}/t.json", "--targets"),
     ("evaluate target --uncertainty -1 --json {tmp}/t.json", "--uncertainty"),

@@ -106,13 +106,13 @@ def time_translator(translator, view, inputs, repeats=20):
     return 1e3 * float(np.median(singles)), 1e3 * float(np.median(batched))
 
 
-def run_translator_quality(variants=3, seed=0, progress=print, picture=None):
+def run_translator_quality(variants=3, seed=0, progress=print, picture=None, views=("pa", "lat"), weights_dir=None):
     """The Table I document (see module doc); ``picture``: path of the Fig. 7/8-style picture."""
     from ..translation import dataset as ds
     from ..translation.training import DRR_SCALE_MM
     from ..translation.translator import Translator
 
-    translator = Translator()
+    translator = Translator(views=tuple(views), weights_dir=weights_dir)
     data = ds.load_variants(ds.evaluation_seeds(seed, variants))
     levels = list(data[0].models)
     doc = {"experiment": "paper Table I: GT vs translated DRR patches", "seeds": [d.seed for d in data],
@@ -167,6 +167,10 @@ def add_arguments(parser):
                         help="held-out phantom variants (default 3)")
     parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
                         help="evaluation seed: picks the variants (default 0)")
+    parser.add_argument("--views", type=check.choice_list(("pa", "lat")), default="pa,lat",
+                        help="comma-separated views to evaluate (default pa,lat)")
+    parser.add_argument("--weights-dir", type=check.input_path("dir"),
+                        help="translator weights folder (default: the shipped weights)")
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (a picture is written beside it)")
 
@@ -174,7 +178,9 @@ def add_arguments(parser):
 def run(args):
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
-    doc = run_translator_quality(args.variants, args.seed, picture=out.with_suffix(".examples.png"))
+    views = [v.strip() for v in args.views.split(",") if v.strip()]
+    doc = run_translator_quality(args.variants, args.seed, picture=out.with_suffix(".examples.png"), views=views,
+                                 weights_dir=args.weights_dir)
     out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {out} and {out.with_suffix('.examples.png')}")
     return 0
