@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from xdrr_ros.phantom.ct import RAS_TO_LPS, find_complete_levels, load_ct, read_structures
+from xdrr_ros.phantom.ct import (RAS_TO_LPS, SOFT_TISSUE_CEILING_HU, find_complete_levels, load_ct, read_skeletal_ids,
+                                 read_structures, remove_contrast)
 
 EXPECTED = ("T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2")
 
@@ -56,6 +57,28 @@ def test_hu_clamped_and_cached(ct):
     assert ct.hu.dtype == np.float32 and ct.hu.min() >= -1000.0 and ct.hu.max() > 1000
     assert load_ct() is ct
     assert not ct.hu.flags.writeable
+
+
+def test_remove_contrast_known_answer():
+    """Outside the skeleton (dilated one voxel) HU is capped; bone and its one-voxel rim keep their values."""
+    hu = np.full((9, 9, 9), 300.0, np.float32)
+    labels = np.zeros((9, 9, 9), np.uint8)
+    labels[4, 4, 4] = 7
+    out = remove_contrast(hu, labels, [7], ceiling=50.0)
+    assert out[4, 4, 4] == 300.0 and out[3, 5, 3] == 300.0          # the bone voxel and its rim
+    assert out[1, 4, 4] == 50.0 and out[4, 4, 7] == 50.0            # two voxels away: capped
+    low = np.full_like(hu, -500.0)
+    assert np.array_equal(remove_contrast(low, labels, [7]), low)   # below the ceiling: untouched
+    assert hu[1, 4, 4] == 300.0                                     # input not modified
+
+
+def test_loaded_ct_is_virtual_non_contrast(ct):
+    """The bundled CT's enhanced aorta and heart (ids 52, 51: 370 / 310 HU in the file) are soft tissue
+    once loaded (but for the voxels within one voxel of a bone); the vertebrae keep their bone values."""
+    assert 52 not in read_skeletal_ids() and ct.level_ids["T8"] in read_skeletal_ids()
+    for i in (52, 51):
+        assert np.mean(ct.hu[ct.labels == i] > SOFT_TISSUE_CEILING_HU) < 0.01
+    assert ct.hu[ct.mask("T8")].mean() > 200.0
 
 
 def test_cut_detection_synthetic():

@@ -88,7 +88,9 @@ def test_bone_brighter_than_soft_tissue(setup, images):
         spine = pa.display[v - 1:v + 2, u - 1:u + 2].mean()
         for dx in (-60.0, 60.0):
             u2, v2 = np.round(views["pa"].project(c + [dx, 0, 0])).astype(int)
-            assert spine > pa.display[v2 - 1:v2 + 2, u2 - 1:u2 + 2].mean() + 0.02, (lv, dx)
+            # 0.01: at T10 the liver dome lies 60 mm to the right (0.015 darker than the spine once the CT's
+            # contrast-enhanced aorta no longer adds to the spine's pixels)
+            assert spine > pa.display[v2 - 1:v2 + 2, u2 - 1:u2 + 2].mean() + 0.01, (lv, dx)
             assert pa.line_integral[v, u] > pa.line_integral[v2, u2], (lv, dx)
     for im in images.values():
         assert im.display.dtype == np.float32 and 0 <= im.display.min() and im.display.max() <= 1

@@ -91,6 +91,28 @@ def test_low_confidence_outlier_is_pulled_to_its_neighbours_confident_ones_barel
             assert reg.correction_mm[lv] < 0.3, (lv, reg.correction_mm[lv])
 
 
+def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one():
+    """The body-centre detections as a second observation: registrations that all drifted 6 mm together
+    with low confidence (their neighbours agree, so the prior cannot tell) come back towards the
+    detections; confident registrations are barely moved by detections 4 mm off."""
+    truth, stats = _chain()
+    rng = np.random.default_rng(2)
+    drift = np.array([6.0, 0.0, 0.0])
+    centres = {lv: m.pose[:3, 3] + rng.normal(0, 2.0, 3) for lv, m in truth.items()}   # the detector's SD
+
+    def moved(shift, status, conf, detections):
+        obs = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, m.pose.copy()) for lv, m in truth.items()}
+        for m in obs.values():
+            m.pose[:3, 3] += shift
+        reg = regularise(stats, obs, {lv: confidence_weight(status, conf) for lv in obs}, centres=detections)
+        return np.mean([np.linalg.norm(reg.models[lv].pose[:3, 3] - truth[lv].pose[:3, 3]) for lv in obs])
+
+    assert moved(drift, 1, 0.4, None) > 5.5                  # without detections: the drift stays
+    assert moved(drift, 1, 0.4, centres) < 2.0               # with them: back within the detection noise (1.5)
+    wrong = {lv: truth[lv].pose[:3, 3] + [0.0, 4.0, 0.0] for lv in truth}
+    assert moved(np.zeros(3), 0, 0.97, wrong) < 0.3          # confident: the detections barely pull
+
+
 def test_confidence_weights_follow_the_status():
     assert confidence_weight(0, 0.9) == pytest.approx(0.81)
     assert confidence_weight(1, 0.9) == pytest.approx(0.081)

@@ -53,7 +53,8 @@ class FakeCore:
             out[lv] = x[:3] / x[3]
         return out
 
-    def regularise(self, models, quality):
+    def regularise(self, models, quality, centres=None):
+        self.centres = centres
         return models, [k for k, (s, _) in quality.items() if s == 1]
 
     def clinical(self, poses):
@@ -136,10 +137,23 @@ def test_registrations_give_the_spine(system):
         arr.registrations.append(r)
     probe.regs.publish(arr)
     assert spin_until(ex, lambda: probe.spine)
+    assert node.core.centres is None                      # no initialisation yet: no detections to add
     spine = probe.spine[-1]
     assert [v.label for v in spine.vertebrae] == list(LEVELS) and spine.header.stamp.sec == 7
     assert spine.cobb_angles[0].angle == pytest.approx(0.5) and spine.cobb_angles[0].plane == "coronal"
     assert node.diagnostics.stage_status("regularisation").message.endswith("1 corrected")
+    # after an initialisation its centres (mm) go to the regularisation as observations
+    msg = PoseArray(header=make_header("xray_world"))
+    for lv in LEVELS:
+        p = Pose()
+        p.position.x, p.position.y, p.position.z = (truth[lv].pose[:3, 3] / 1000.0).tolist()
+        msg.poses.append(p)
+    probe.centres.publish(msg)
+    assert spin_until(ex, lambda: probe.models)
+    probe.regs.publish(arr)
+    assert spin_until(ex, lambda: len(probe.spine) >= 2)
+    np.testing.assert_allclose([node.core.centres[lv] for lv in LEVELS], [truth[lv].pose[:3, 3] for lv in LEVELS],
+                               atol=1e-6)
     # bad input: wrong number of centres, a pick in an unknown frame
     probe.centres.publish(PoseArray(header=make_header("xray_world"), poses=[Pose()]))
     probe.picks.publish(PointStamped(header=make_header("odom")))
@@ -160,10 +174,10 @@ def test_close_waits_for_the_regularisation_under_way(system):
         arr.registrations.append(r)
     started, plain = threading.Event(), node.core.regularise
 
-    def slow(models, quality):
+    def slow(models, quality, centres=None):
         started.set()
         time.sleep(0.5)
-        return plain(models, quality)
+        return plain(models, quality, centres)
 
     node.core.regularise = slow
     errors = []

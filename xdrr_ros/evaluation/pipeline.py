@@ -11,7 +11,8 @@ validation seeds; its standard radiographs, :func:`~xdrr_ros.translation.dataset
    (``targets='oracle'``: the ground-truth DRR of the varied mesh instead, a diagnostic upper bound);
 4. non-rigid registration (t, r, s, shape modes of the level's MLS + PCA model built on the template) of
    every vertebra, NCC, both views (:class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar`);
-5. regularisation: the spine model fitted to the registered landmarks weighted by confidence.
+5. regularisation: the spine model fitted to the registered landmarks weighted by confidence, with the
+   step-1 detections as a second observation of each body centre (SD sigma).
 
 Errors against the variant's ground truth (its varied landmarks): landmark distances by region (pedicle
 centres LP/RP, endplate centres SEP/IEP) and level group; clinical measures (:mod:`xdrr_ros.spine.clinical`,
@@ -133,7 +134,7 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     registered, weights = _registered_models(setup, initial, results)
-    reg = regularise(setup.stats, registered, weights)
+    reg = regularise(setup.stats, registered, weights, centres=centres, sigma_centre_mm=detection_sd_mm)
     sec["regularisation"] = time.perf_counter() - t
     sec["total"] = sum(sec.values())
     return {"initial": initial, "registered": registered, "final": reg.models}, results, reg, sec

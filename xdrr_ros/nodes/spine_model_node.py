@@ -19,8 +19,12 @@ The core it calls (issue 10, ``xdrr_ros.spine``) is reached through one small in
 
     core.initial_models(centres {label: (3,) mm})            -> {label: VertebraModel (mean shape, pose)}
     core.centres_from_picks([view_pa, view_lat], picks {label: (uv_pa, uv_lat)}) -> {label: (3,) mm}
-    core.regularise(models {label: VertebraModel}, quality {label: (status, confidence)})
+    core.regularise(models {label: VertebraModel}, quality {label: (status, confidence)}, centres or None)
                                                              -> ({label: VertebraModel}, [corrected labels])
+
+The body centres of the latest initialisation (3D or picked) go to the regularisation as a second
+observation of each vertebra (``xdrr_ros.spine.regularisation``): a low-confidence registration is held near
+its detection and its neighbours.
     core.clinical(poses {label: 4x4 mm})                     -> SpineReconstruction measure fields (rad)
 
 Configure builds it (the template statistics: the heavy part) and fails with an ERROR diagnostic when the
@@ -75,11 +79,12 @@ class SpineCore:
 
         return centres_from_picks(views, picks)[0]
 
-    def regularise(self, models, quality):
-        """(regularised models, corrected labels)."""
+    def regularise(self, models, quality, centres=None):
+        """(regularised models, corrected labels); ``centres``: the body centres the models started from."""
         from ..spine import confidence_weight, regularise
 
-        res = regularise(self.stats, models, {k: confidence_weight(*q) for k, q in quality.items()})
+        res = regularise(self.stats, models, {k: confidence_weight(*q) for k, q in quality.items()},
+                         centres=centres)
         return res.models, list(res.corrected)
 
     def clinical(self, poses):
@@ -100,7 +105,7 @@ class SpineModelNode(ManagedNode):
         declare(self, "frame_id", DEFAULT_FRAME_ID, "world frame of centres, models and results")
         declare(self, "levels", DEFAULT_LEVELS, "labels of the body centres, cranial -> caudal, in input order")
         declare(self, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
-        self.core, self.last_spine = None, None
+        self.core, self.last_spine, self._centres = None, None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
         self._work_lock = threading.Lock()
         self._library = MeshLibrary("phantom_ct")
@@ -204,6 +209,7 @@ class SpineModelNode(ManagedNode):
             models = self.core.initial_models(centres)
         except ValueError as e:
             return self._reject(f"initialisation from {source} failed: {e}", "xdrr/body_centres")
+        self._centres = centres
         if lifecycle_state(self) == "active":
             self._pubs["models"].publish(vertebrae_to_array_msg(models.values(), make_header(self._p("frame_id"))))
         self.diagnostics.set(diag.OK, f"{len(models)} initial models from {source}",
@@ -234,7 +240,7 @@ class SpineModelNode(ManagedNode):
             return self._reject("xdrr/registrations: no usable registration", "xdrr/registrations")
         t0 = time.perf_counter()
         try:
-            regularised, corrected = self.core.regularise(models, quality)
+            regularised, corrected = self.core.regularise(models, quality, self._centres)
             fields = self.core.clinical({k: m.pose for k, m in regularised.items()})
         except ValueError as e:
             return self._reject(f"regularisation failed: {e}", "xdrr/registrations")

@@ -12,6 +12,14 @@ kept, because every one of those voxels lies behind the pedicles, its body start
 slice 0 and its inferior endplate landmark 18 mm above it, so its four landmarks and its body are complete;
 only the caudal tips of its inferior articular / spinous processes are capped flat in its mesh. L3 (97 %),
 C7 (83 %) and C6 (100 %) are cut. Result: T1-T12, L1, L2.
+
+Intravenous contrast: the bundled CT is a contrast-enhanced (arterial-phase) scan: aorta 370 HU, heart
+chambers 310 HU, the injected veins above 1300 HU, enhanced spleen, kidneys and unlabelled pulmonary
+arteries. A spine radiograph is taken without contrast, and in the frontal view the enhanced descending aorta
+lies over the thoracic bodies. :func:`load_ct` therefore makes a *virtual non-contrast* volume: outside the
+skeleton (the skeletal labels of :func:`read_skeletal_ids`, dilated by one voxel to keep the partial-volume
+rim of the bone) every voxel is capped at ``SOFT_TISSUE_CEILING_HU`` (unenhanced soft tissue and blood lie
+at 30-65 HU). Calcifications outside the labelled skeleton go with it. A non-contrast CT only loses those.
 """
 from __future__ import annotations
 
@@ -28,6 +36,9 @@ from ..anatomy.labels import sort_cranial_to_caudal
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 CUT_FRACTION = 0.25
 HU_AIR = -1000.0
+SOFT_TISSUE_CEILING_HU = 70.0
+SKELETAL_PREFIXES = ("vertebrae_", "rib_", "sacrum", "sternum", "costal_cartilages", "scapula_",
+                     "clavicula_", "humerus_", "femur_", "hip_", "skull")
 
 
 CT_DIR_VARIABLE = "XDRR_CT_DIR"
@@ -90,10 +101,29 @@ def read_structures(path=None):
     return out
 
 
+def read_skeletal_ids(path=None):
+    """structures.csv -> label ids of the skeleton (TotalSegmentator names starting with one of
+    :data:`SKELETAL_PREFIXES`: vertebrae, ribs, sacrum, sternum, costal cartilages, shoulder girdle, ...)."""
+    path = pathlib.Path(path or data_dir() / "structures.csv")
+    with open(path, newline="", encoding="utf-8") as f:
+        return sorted(int(r["id"]) for r in csv.DictReader(f) if r["structure"].startswith(SKELETAL_PREFIXES))
+
+
+def remove_contrast(hu, labels, skeletal_ids, ceiling=SOFT_TISSUE_CEILING_HU):
+    """Virtual non-contrast HU (see module doc): voxels outside the skeletal labels (dilated by one voxel)
+    capped at ``ceiling``. Returns a new float32 array."""
+    from scipy import ndimage
+
+    skeleton = ndimage.binary_dilation(np.isin(labels, skeletal_ids), structure=np.ones((3, 3, 3), bool))
+    out = np.array(hu, np.float32)
+    np.minimum(out, ceiling, out=out, where=~skeleton)
+    return out
+
+
 @dataclass(frozen=True)
 class RealCT:
-    """The CT: ``hu`` (I, J, K) float32 HU (values below -1000, e.g. the -2048 outside the reconstruction
-    circle, clamped to -1000 = air), ``labels`` (I, J, K) uint8 TotalSegmentator ids, ``affine`` 4x4
+    """The CT: ``hu`` (I, J, K) float32 HU, virtual non-contrast (module doc; values below -1000, e.g. the
+    -2048 outside the reconstruction circle, clamped to -1000 = air), ``labels`` (I, J, K) uint8 TotalSegmentator ids, ``affine`` 4x4
     voxel -> LPS mm, ``level_ids`` {level: id} of the vertebrae present, ``complete_levels`` (cranial ->
     caudal) the ones not cut by the volume boundary."""
 
@@ -157,9 +187,10 @@ def load_ct(directory=None):
     seg = nib.load(str(directory / "mask.nii.gz"))
     if not np.allclose(img.affine, seg.affine, atol=1e-4) or img.shape != seg.shape:
         raise ValueError("CT and label volume disagree on geometry")
-    hu = np.asarray(img.dataobj, dtype=np.float32)
-    np.maximum(hu, HU_AIR, out=hu)
     labels = np.asarray(seg.dataobj).astype(np.uint8)
+    hu = remove_contrast(np.asarray(img.dataobj, dtype=np.float32), labels,
+                         read_skeletal_ids(directory / "structures.csv"))
+    np.maximum(hu, HU_AIR, out=hu)
     affine = RAS_TO_LPS @ img.affine
     present = set(np.unique(labels).tolist())
     level_ids = {k: v for k, v in read_structures(directory / "structures.csv").items() if v in present}

@@ -7,7 +7,9 @@ starting body centre c0: ``T = [Exp(w) R0 s, c0 + t]`` (scale s and shape kept).
 
 * landmarks: ``sqrt(q h) (c + Exp(w) (P0 - c0) - P_obs) / sigma_landmark`` (P0 = the vertebra's landmarks at
   its starting pose), centres: ``sqrt(q h) (c - c_obs) / sigma_centre``; q = the caller's confidence weight,
-  h = the robust weight below;
+  h = the robust weight below. Given with landmarks, a centre is a second, independent observation (a
+  detector's body centre): its residual is the body centre of the fitted landmarks (VBC, (SEP + IEP) / 2)
+  minus c_obs, weighted by its own ``centre_weights`` instead of q h;
 * the spine prior per consecutive pair: the relative transform against the template's mean
   (:class:`~xdrr_ros.spine.model.SpineStatistics`): rotation vector of ``M^-1 T_i^-1 T_i+1`` over the
   rotation SD, relative translation over the translation SD (``prior='mean'``); or (``prior='difference'``,
@@ -29,6 +31,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 from scipy.spatial.transform import Rotation
 
+from ..geometry.vertebra_frame import body_centre
 from .model import relative_transform, rigid_parts
 
 
@@ -60,6 +63,7 @@ class _Problem:
                       if stats.pair_index(a, b) is not None]
         self.adjacent_pairs = [a for a in range(len(self.pairs) - 1) if self.pairs[a][1] == self.pairs[a + 1][0]]
         self.data_weight = np.ones(len(self.levels))
+        self.centre_weight = np.ones(len(self.levels))
 
     def poses(self, x):
         """Rigid rotations (n, 3, 3) and centres (n, 3) at the unknowns x (6n,)."""
@@ -67,13 +71,18 @@ class _Problem:
         rot = Rotation.from_rotvec(np.deg2rad(x[:, :3])).as_matrix() @ self.r0
         return rot, self.c0 + x[:, 3:]
 
+    def _landmarks(self, rot, c, i, points):
+        """Points (k, 3) given at vertebra i's start pose, moved with its rigid correction."""
+        return c[i] + (rot[i] @ self.r0[i].T @ (points - self.c0[i]).T).T
+
     def _data(self, rot, c, x):
         out = []
         for i, (p0, obs) in self.landmarks.items():
-            model = c[i] + (rot[i] @ self.r0[i].T @ (p0 - self.c0[i]).T).T
+            model = self._landmarks(rot, c, i, p0)
             out.append(np.sqrt(self.data_weight[i]) * (model - obs).ravel() / self.sigmas["landmark"])
         for i, obs in self.centres.items():
-            out.append(np.sqrt(self.data_weight[i]) * (c[i] - obs) / self.sigmas["centre"])
+            centre = body_centre(self._landmarks(rot, c, i, self.landmarks[i][0])) if i in self.landmarks else c[i]
+            out.append(np.sqrt(self.centre_weight[i]) * (centre - obs) / self.sigmas["centre"])
         return out
 
     def _deviations(self, rot, c):
@@ -128,8 +137,7 @@ class _Problem:
         rot, c = self.poses(x)
         out = {}
         for i, (p0, obs) in self.landmarks.items():
-            model = c[i] + (rot[i] @ self.r0[i].T @ (p0 - self.c0[i]).T).T
-            out[i] = float(np.sqrt(((model - obs) ** 2).sum(-1).mean()))
+            out[i] = float(np.sqrt(((self._landmarks(rot, c, i, p0) - obs) ** 2).sum(-1).mean()))
         for i, obs in self.centres.items():
             out[i] = float(np.linalg.norm(c[i] - obs)) if i not in out else out[i]
         return out
@@ -137,12 +145,14 @@ class _Problem:
 
 def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_landmark_mm=1.0,
               sigma_centre_mm=1.5, anchor_mm=20.0, anchor_deg=20.0, robust_iterations=3, huber_k=2.5,
-              prior="mean", mean_weight=None):
+              prior="mean", mean_weight=None, centre_weights=None):
     """Fit the spine model (see module doc) -> :class:`SpineFit`.
 
     ``poses`` {label: 4x4 start pose} (the labels fitted, a consecutive run of ``stats.levels``);
     ``landmarks`` {label: (P0 (4, 3) the model's landmarks in world at its start pose, P_obs (4, 3))};
-    ``centres`` {label: observed body centre (3,)}; ``weights`` {label: confidence weight >= 0} (default 1).
+    ``centres`` {label: observed body centre (3,)}; ``weights`` {label: confidence weight >= 0} (default 1);
+    ``centre_weights`` {label: weight} of the centres when landmarks are given too (default 1; without
+    landmarks the centres are the data and take ``weights``).
     ``prior``: 'mean' (deviation from the template's mean) or 'difference' (the change of that deviation from
     one pair to the next, plus the mean term times ``mean_weight``, default 0.2); ``anchor_deg`` may be per
     world axis (3,)."""
@@ -158,8 +168,10 @@ def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_la
     h = np.ones(len(levels))
     x, nfev, pattern = np.zeros(6 * len(levels)), 0, prob.sparsity()
     sigma = sigma_landmark_mm if prob.landmarks else sigma_centre_mm
+    qc = np.array([max(float((centre_weights or {}).get(lv, 1.0)), 0.0) for lv in levels])
     for _ in range(max(1, int(robust_iterations))):
         prob.data_weight = q * h
+        prob.centre_weight = qc if prob.landmarks else prob.data_weight
         sol = least_squares(prob.residuals, x, jac_sparsity=pattern, method="trf", x_scale=1.0, xtol=1e-8)
         x, nfev = sol.x, nfev + sol.nfev
         r = prob.data_rms_mm(x)

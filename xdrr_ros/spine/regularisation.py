@@ -3,8 +3,11 @@
 vertebra's confidence, so a failed or low-confidence vertebra is pulled to where its neighbours say it is.
 
 Confidence weight q (:func:`confidence_weight`): OK -> confidence^2, LOW_CONFIDENCE -> 0.1 confidence^2,
-FAILED -> 1e-3, SKIPPED -> 0 (prior only). Each vertebra moves rigidly about its body centre; its registered
-shape and scale are kept. A vertebra is reported as corrected when its landmarks moved by more than
+FAILED -> 1e-3, SKIPPED -> 0 (prior only). The body-centre detections that started the pipeline, when
+given, are a second observation of each vertebra (SD = the detector's, 2 mm by default): a confident
+registration (landmark SD 0.5 mm / sqrt(q)) outweighs them, a low-confidence one is held near its detection
+and its neighbours instead of being trusted. Each vertebra moves rigidly about its body centre; its
+registered shape and scale are kept. A vertebra is reported as corrected when its landmarks moved by more than
 ``corrected_mm`` (RMS) from the registration.
 """
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 from ..anatomy.vertebra import VertebraModel
 from ..registration.result import RegistrationStatus
 from .fit import fit_spine
+from .initialisation import DEFAULT_DETECTION_SD_MM
 
 
 @dataclass
@@ -43,16 +47,21 @@ def confidence_weight(status, confidence):
             RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
 
 
-def regularise(stats, models, weights, sigma_landmark_mm=0.5, corrected_mm=1.0, prior="difference", **fit_kw):
+def regularise(stats, models, weights, sigma_landmark_mm=0.5, corrected_mm=1.0, prior="difference",
+               centres=None, sigma_centre_mm=DEFAULT_DETECTION_SD_MM, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
     (:func:`confidence_weight`) -> :class:`Regularisation`. ``sigma_landmark_mm``: the landmark SD of a
     confident registration; ``prior``: see :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth
-    deformity is not pulled towards the template's posture)."""
+    deformity is not pulled towards the template's posture); ``centres`` {label: (3,) mm}: the body-centre
+    detections the initial models came from, an independent observation with SD ``sigma_centre_mm`` (module
+    doc)."""
     poses = {lv: m.pose for lv, m in models.items()}
     observed = {lv: m.landmarks_world() for lv, m in models.items()}
-    landmarks = {lv: (observed[lv], observed[lv]) for lv, w in weights.items() if lv in models and w > 0}
-    fit = fit_spine(stats, poses, landmarks=landmarks, weights=weights, sigma_landmark_mm=sigma_landmark_mm,
-                    prior=prior, **fit_kw)
+    landmarks = {lv: (observed[lv], observed[lv]) for lv in models}
+    weights = {lv: float(weights.get(lv, 0.0)) for lv in models}
+    centres = {lv: np.asarray(c, float) for lv, c in (centres or {}).items() if lv in models}
+    fit = fit_spine(stats, poses, landmarks=landmarks, centres=centres, weights=weights,
+                    sigma_landmark_mm=sigma_landmark_mm, sigma_centre_mm=sigma_centre_mm, prior=prior, **fit_kw)
     out, moved = {}, {}
     for lv, pose in fit.poses.items():
         m = models[lv]

@@ -43,7 +43,7 @@ TRAIN_SEEDS = tuple(TRAIN_SEED_POOL[:16])  # the default training set
 VALIDATION_SEEDS = (200, 201)
 HELD_OUT_LEVELS = ("T4", "T8", "L1")
 DETECTOR_SIZE = 1024
-DATA_VERSION = "translator-data-1"
+DATA_VERSION = "translator-data-2"
 
 
 def training_seeds(n=len(TRAIN_SEEDS)):
