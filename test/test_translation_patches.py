@@ -53,6 +53,25 @@ def test_crop_lands_world_points_where_the_transform_says(shift, scale, rotation
     assert side_px > 0
 
 
+@pytest.mark.parametrize("tilt_deg", [0.0, 25.0, -40.0, 120.0])
+def test_aligned_crop_turns_the_vertebra_axis_up_the_patch(tilt_deg):
+    """align=True: the projected cranial axis (pose Z) of a vertebra tilted in the image plane points up the
+    patch (-v), its VBC stays at the centre, and a crop still lands world points where the transform says."""
+    from scipy.spatial.transform import Rotation
+
+    view = _view()                                               # looks along +y: the x-z plane is the image
+    model = _model("T8", 0.0, offset=(3.0, 2.0, -4.0))
+    model.pose[:3, :3] = Rotation.from_euler("y", tilt_deg, degrees=True).as_matrix()
+    a, _ = vertebra_patch_transform(view, model, SIZE, align=True)
+    pv = view.with_patch_transform(a, SIZE, SIZE)
+    c = model.pose[:3, 3]
+    du, dv = pv.project(c + 10.0 * model.pose[:3, 2]) - pv.project(c)
+    assert abs(du) < 1e-6 and dv < 0, (du, dv)
+    np.testing.assert_allclose(pv.project(c), [(SIZE - 1) / 2] * 2, atol=1e-9)
+    point = c + [5.0, 0.0, 8.0]
+    np.testing.assert_allclose(_peak(crop_patch(_dot_image(view, point), a, SIZE)), pv.project(point), atol=0.15)
+
+
 def test_endplate_homography_moves_a_marker_identically_in_input_and_target():
     h = endplate_homography(SIZE, 4.0, -5.0)
     marker = np.zeros((SIZE, SIZE), np.float32)

@@ -7,7 +7,9 @@ A patch is described by the 3x3 transform A from full-image pixels to patch pixe
 ((size - 1) / 2 in the pixel-centre convention), the patch spans ``field_mm`` at the centre's depth and may be
 rotated in-plane by ``rotation_deg`` (counter-clockwise as displayed, v down). A vertebra's patch is centred
 on its body centre (VBC) and its side is the body's largest dimension dilated to take in both neighbours
-(:func:`vertebra_patch_field_mm`).
+(:func:`vertebra_patch_field_mm`). With ``align=True`` it is also turned so that the vertebra's projected
+cranial axis (its pose's Z) points up the patch (:func:`projected_axis_deg`): the translator's crops, so that
+the network sees every vertebra upright whatever the scoliosis or kyphosis tilts it by in the image.
 """
 from __future__ import annotations
 
@@ -64,11 +66,23 @@ def vertebra_patch_field_mm(model, dilation=DEFAULT_DILATION):
     return dilation * max(width, depth, 2.0 * height)
 
 
+def projected_axis_deg(view, model):
+    """In-plane rotation (deg, as :func:`patch_transform` takes it) that turns the projection of ``model``'s
+    cranial axis (pose Z at its VBC) to point up the patch (-v)."""
+    c = model.pose[:3, 3]
+    z = model.pose[:3, 2] / np.linalg.norm(model.pose[:3, 2])
+    du, dv = np.diff(view.project(np.stack([c, c + 10.0 * z])), axis=0)[0]
+    return float(np.degrees(np.arctan2(du, -dv)))
+
+
 def vertebra_patch_transform(view, model, size=256, dilation=DEFAULT_DILATION, shift_mm=(0.0, 0.0, 0.0),
-                             scale=1.0, rotation_deg=0.0):
+                             scale=1.0, rotation_deg=0.0, align=False):
     """(A (3x3), side_px) of the patch of ``model`` (VertebraModel, world pose) in ``view``: centred on its
-    VBC moved by ``shift_mm`` (world), field ``vertebra_patch_field_mm * scale``, rotated in-plane."""
+    VBC moved by ``shift_mm`` (world), field ``vertebra_patch_field_mm * scale``, rotated in-plane by
+    ``rotation_deg`` (plus :func:`projected_axis_deg` with ``align``)."""
     field_mm = vertebra_patch_field_mm(model, dilation) * scale
     centre = model.pose[:3, 3] + np.asarray(shift_mm, float)
+    if align:
+        rotation_deg = rotation_deg + projected_axis_deg(view, model)
     a = patch_transform(view, centre, size, field_mm, rotation_deg)
     return a, field_mm * pixels_per_mm(view, centre)

@@ -13,8 +13,9 @@ Per variant and view the cache holds two line-integral images of the full detect
 ``bone`` parts of :mod:`xdrr_ros.translation.appearance`, float16) and the ground-truth models (their varied
 meshes, landmarks, poses): ``cache_dir()/translator_data/<ct stamp>/<seed>-<size>.npz``, built once.
 
-Pairs (:class:`PairSampler`): crop geometry from :func:`xdrr_ros.geometry.patch.vertebra_patch_transform`
-with the paper's augmentation (crop centre +-5 mm, scale 0.9-1.1, in-plane rotation +-20 deg), the target
+Pairs (:class:`PairSampler`): crop geometry from :func:`xdrr_ros.geometry.patch.vertebra_patch_transform`,
+turned upright along the vertebra's projected axis (``align``, the default; ``align=False``: image axes, the
+crops of weights trained before 2026-12-15), with the paper's augmentation (crop centre +-5 mm, scale 0.9-1.1, in-plane rotation +-20 deg), the target
 rendered with the same patch view (Eq. 2 mesh DRR of the superior / middle / inferior ground-truth meshes),
 then one endplate homography (+-5 deg per endplate) applied to input and target alike: paired by
 construction. Input appearance randomised (:func:`randomised_xray`) or the phantom's standard radiograph
@@ -185,11 +186,11 @@ class PairSampler:
     in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
-                 appearance=AppearanceRanges(), seed=0, render_threads=None):
+                 appearance=AppearanceRanges(), seed=0, render_threads=None, align=True):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
-        self.augmentation, self.appearance = augmentation, appearance
+        self.augmentation, self.appearance, self.align = augmentation, appearance, bool(align)
         self.rng = np.random.default_rng(seed)
         self.items = [(k, lv) for k, d in enumerate(self.variants) for lv in levels if lv in d.models]
         if not self.items:
@@ -206,7 +207,8 @@ class PairSampler:
         a, _ = vertebra_patch_transform(data.views[self.view], data.models[level], self.size,
                                         shift_mm=rng.uniform(-aug.shift_mm, aug.shift_mm, 3),
                                         scale=rng.uniform(*aug.scale),
-                                        rotation_deg=rng.uniform(-aug.rotation_deg, aug.rotation_deg))
+                                        rotation_deg=rng.uniform(-aug.rotation_deg, aug.rotation_deg),
+                                        align=self.align)
         return a
 
     def target(self, k, level, a):
@@ -249,11 +251,13 @@ class PairSampler:
         return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 
-def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0):
+def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True):
     """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
     the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
-    augmentation. Returns (inputs (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
-    sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed)
+    augmentation; ``align``: the crops' alignment (the weights' ``crop_alignment``). Returns (inputs
+    (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
+    sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed,
+                          align=align)
     rng = np.random.default_rng([seed, 17])
     displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
     pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]

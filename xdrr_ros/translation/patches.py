@@ -2,8 +2,9 @@
 """Per-vertebra X-ray patches, the same geometry at training and at run time.
 
 A patch is the square of :func:`xdrr_ros.geometry.patch.vertebra_patch_transform` (centred on the model's
-projected body centre, side = the body's largest dimension dilated to take in both neighbours; at run time
-the model is the *initial* one, off by several mm) resampled to ``size`` x ``size``. The 3x3 transform A
+projected body centre, side = the body's largest dimension dilated to take in both neighbours, turned upright
+along the vertebra's projected axis for weights trained so; at run time the model is the *initial* one, off
+by several mm) resampled to ``size`` x ``size``. The 3x3 transform A
 (full-image pixels -> patch pixels) is kept with the patch: the registration's patch view is
 ``view.with_patch_transform(A, size, size)``, so a world point projects to the same patch pixel in the crop,
 in the translator's output and in the registration's DRR.
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.patch import DEFAULT_DILATION, vertebra_patch_transform
 
 
 def crop_patch(image, a, size):
@@ -40,15 +40,6 @@ def crop_patch(image, a, size):
     shifted = a @ np.array([[1.0, 0.0, u0], [0.0, 1.0, v0], [0.0, 0.0, 1.0]])
     return cv2.warpAffine(region, shifted[:2], (size, size), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REPLICATE)
-
-
-def vertebra_patches(image, view, models, size=128, dilation=DEFAULT_DILATION):
-    """{label: (patch (size, size) float32, A 3x3)} of every model (VertebraModel, world pose) in ``view``."""
-    out = {}
-    for label, model in models.items():
-        a, _ = vertebra_patch_transform(view, model, size, dilation)
-        out[label] = (crop_patch(image, a, size), a)
-    return out
 
 
 def endplate_homography(size, superior_deg, inferior_deg, half_extent=None):

@@ -38,6 +38,8 @@ def add_arguments(parser):
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
                         help="start the generator from this run folder's best.pt (fine-tuning)")
+    parser.add_argument("--crop-alignment", choices=["vertebra", "image"], default="vertebra",
+                        help="crops turned upright along the vertebra's projected axis (default) or image-aligned")
     parser.add_argument("--train-variants", type=check.integer(1, 100), default=16,
                         help="training variants: seeds 100 .. 100 + N - 1 (default 16)")
     parser.add_argument("--out", type=check.output_dir,
@@ -83,9 +85,10 @@ def run(args):
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
     augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm)
+    align = args.crop_alignment == "vertebra"
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
-                             render_threads=args.threads or None)
-    val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed)
+                             render_threads=args.threads or None, align=align)
+    val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
     run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
@@ -99,7 +102,7 @@ def run(args):
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
-                "init_from": args.init_from,
+                "init_from": args.init_from, "crop_alignment": args.crop_alignment,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),

@@ -102,12 +102,14 @@ class Translator:
             self.generators[v], self.metadata[v] = load_generator(v, size, weights_dir)
         self.size = int(self.metadata[views[0]]["patch_size"])
         self.dilation = float(self.metadata[views[0]].get("dilation", DEFAULT_DILATION))
+        #: crops turned upright along each vertebra's projected axis (weights' ``crop_alignment``)
+        self.align = self.metadata[views[0]].get("crop_alignment", "image") == "vertebra"
 
     def crops(self, image, view, models, bone_bright=True):
         """{label: (normalised input (S, S), A)} for the models (world poses) in one view."""
         out = {}
         for label, model in models.items():
-            a, _ = vertebra_patch_transform(view, model, self.size, self.dilation)
+            a, _ = vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)
             out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright), a)
         return out
 
