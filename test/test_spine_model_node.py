@@ -96,15 +96,20 @@ def _centres(truth):
     return {lv: truth[lv].pose[:3, 3] for lv in LEVELS}
 
 
-def test_centres_3d_and_picks_give_initial_models(system):
-    node, probe, ex = system
-    truth, _, views = small_case()
+def _centres_msg(truth):
+    """The true body centres of LEVELS as the node takes them (PoseArray, metres)."""
     msg = PoseArray(header=make_header("xray_world"))
     for lv in LEVELS:
         p = Pose()
         p.position.x, p.position.y, p.position.z = (truth[lv].pose[:3, 3] / 1000.0).tolist()
         msg.poses.append(p)
-    probe.centres.publish(msg)
+    return msg
+
+
+def test_centres_3d_and_picks_give_initial_models(system):
+    node, probe, ex = system
+    truth, _, views = small_case()
+    probe.centres.publish(_centres_msg(truth))
     assert spin_until(ex, lambda: probe.models)
     got = [[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.models[-1].vertebrae]
     np.testing.assert_allclose(np.array(got) * 1000.0, [truth[lv].pose[:3, 3] for lv in LEVELS], atol=1e-6)
@@ -143,12 +148,7 @@ def test_registrations_give_the_spine(system):
     assert spine.cobb_angles[0].angle == pytest.approx(0.5) and spine.cobb_angles[0].plane == "coronal"
     assert node.diagnostics.stage_status("regularisation").message.endswith("1 corrected")
     # after an initialisation its centres (mm) go to the regularisation as observations
-    msg = PoseArray(header=make_header("xray_world"))
-    for lv in LEVELS:
-        p = Pose()
-        p.position.x, p.position.y, p.position.z = (truth[lv].pose[:3, 3] / 1000.0).tolist()
-        msg.poses.append(p)
-    probe.centres.publish(msg)
+    probe.centres.publish(_centres_msg(truth))
     assert spin_until(ex, lambda: probe.models)
     probe.regs.publish(arr)
     assert spin_until(ex, lambda: len(probe.spine) >= 2)
