@@ -123,9 +123,9 @@ def remove_contrast(hu, labels, skeletal_ids, ceiling=SOFT_TISSUE_CEILING_HU):
 @dataclass(frozen=True)
 class RealCT:
     """The CT: ``hu`` (I, J, K) float32 HU, virtual non-contrast (module doc; values below -1000, e.g. the
-    -2048 outside the reconstruction circle, clamped to -1000 = air), ``labels`` (I, J, K) uint8 TotalSegmentator ids, ``affine`` 4x4
-    voxel -> LPS mm, ``level_ids`` {level: id} of the vertebrae present, ``complete_levels`` (cranial ->
-    caudal) the ones not cut by the volume boundary."""
+    -2048 outside the reconstruction circle, clamped to -1000 = air), ``labels`` (I, J, K) uint8
+    TotalSegmentator ids, ``affine`` 4x4 voxel -> LPS mm, ``level_ids`` {level: id} of the vertebrae present,
+    ``complete_levels`` (cranial -> caudal) the ones not cut by the volume boundary."""
 
     hu: np.ndarray
     labels: np.ndarray

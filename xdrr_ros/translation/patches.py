@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def crop_patch(image, a, size):
     """``image`` (H, W) resampled into the (size, size) patch of the affine 3x3 ``a`` (full -> patch px);
     outside the image: edge values."""
