@@ -18,8 +18,9 @@ turned upright along the vertebra's projected axis (``align``, the default; ``al
 crops of the weights before 2026-12-14 23:00), with the paper's augmentation (crop centre +-5 mm, scale
 0.9-1.1, in-plane rotation +-20 deg), the target rendered with the same patch view (Eq. 2 mesh DRR of the
 superior / middle / inferior ground-truth meshes), then one endplate homography (+-5 deg per endplate)
-applied to input and target alike: paired by construction. Input appearance randomised (:func:`randomised_xray`) or the phantom's standard radiograph
-(:func:`standard_display`, what ``xdrr simulate`` and the demo produce).
+applied to input and target alike: paired by construction. Input appearance randomised
+(:func:`randomised_xray`) or the phantom's standard radiograph (:func:`standard_display`, what ``xdrr
+simulate`` and the demo produce).
 """
 from __future__ import annotations
 
