@@ -1,5 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Translator patch geometry and paired augmentation: known answers on synthetic vertebrae (no CT)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -101,6 +103,23 @@ def test_pair_sampler_pairs_input_and_target_under_augmentation():
         np.testing.assert_allclose(_peak(x[0]), _peak(y[1]), atol=1.0)
         sup, inf = (_peak(y[c]) for c in (0, 2))
         assert np.linalg.norm(sup - _peak(y[1])) > 10 and np.linalg.norm(inf - _peak(y[1])) > 10
+
+
+@pytest.mark.parametrize("align", [True, False])
+def test_pair_sampler_crops_with_its_alignment(align):
+    """Without augmentation the sampler's crop is exactly the vertebra's patch transform of its alignment
+    (upright for the shipped weights, image axes for older ones): training and run time share one geometry."""
+    from scipy.spatial.transform import Rotation
+
+    view = _view()
+    model = _model("T8", 0.0)
+    model.pose[:3, :3] = Rotation.from_euler("y", 30.0, degrees=True).as_matrix()
+    data = VariantData(0, {"pa": view}, {}, {}, {"T8": model})
+    sampler = PairSampler([data], "pa", ["T8"], SIZE, replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0),
+                                                                rotation_deg=0.0), align=align)
+    a = sampler._geometry(data, "T8", np.random.default_rng(0))
+    np.testing.assert_allclose(a, vertebra_patch_transform(view, model, SIZE, align=align)[0], atol=1e-12)
+    assert np.allclose(a, vertebra_patch_transform(view, model, SIZE)[0]) != align
 
 
 def test_normalise_patch_conventions():
