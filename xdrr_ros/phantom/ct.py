@@ -89,24 +89,22 @@ def data_dir():
     return path
 
 
+def _structures(path=None):
+    """[(structure name, label id)] of a TotalSegmentator structures.csv (default: the CT's)."""
+    path = pathlib.Path(path or data_dir() / "structures.csv")
+    with open(path, newline="", encoding="utf-8") as f:
+        return [(row["structure"], int(row["id"])) for row in csv.DictReader(f)]
+
+
 def read_structures(path=None):
     """structures.csv -> {vertebra label ('T1', 'L2', 'S1'...): label id in mask.nii.gz}."""
-    path = pathlib.Path(path or data_dir() / "structures.csv")
-    out = {}
-    with open(path, newline="", encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            name = row["structure"]
-            if name.startswith("vertebrae_"):
-                out[name[len("vertebrae_"):]] = int(row["id"])
-    return out
+    return {name[len("vertebrae_"):]: i for name, i in _structures(path) if name.startswith("vertebrae_")}
 
 
 def read_skeletal_ids(path=None):
     """structures.csv -> label ids of the skeleton (TotalSegmentator names starting with one of
     :data:`SKELETAL_PREFIXES`: vertebrae, ribs, sacrum, sternum, costal cartilages, shoulder girdle, ...)."""
-    path = pathlib.Path(path or data_dir() / "structures.csv")
-    with open(path, newline="", encoding="utf-8") as f:
-        return sorted(int(r["id"]) for r in csv.DictReader(f) if r["structure"].startswith(SKELETAL_PREFIXES))
+    return sorted(i for name, i in _structures(path) if name.startswith(SKELETAL_PREFIXES))
 
 
 def remove_contrast(hu, labels, skeletal_ids, ceiling=SOFT_TISSUE_CEILING_HU):

@@ -59,6 +59,8 @@ class _Problem:
                           for i, lv in enumerate(self.levels) if landmarks and lv in landmarks}
         self.centres = {i: np.asarray(centres[lv], float) for i, lv in enumerate(self.levels)
                         if centres and lv in centres}
+        # the body centre (VBC) at the start pose of each vertebra with landmarks: what its centre datum moves
+        self.vbc0 = {i: body_centre(p0)[None] for i, (p0, _) in self.landmarks.items()}
         self.pairs = [(i, i + 1, stats.pair_index(a, b)) for i, (a, b) in enumerate(zip(self.levels, self.levels[1:]))
                       if stats.pair_index(a, b) is not None]
         self.adjacent_pairs = [a for a in range(len(self.pairs) - 1) if self.pairs[a][1] == self.pairs[a + 1][0]]
@@ -81,7 +83,7 @@ class _Problem:
             model = self._landmarks(rot, c, i, p0)
             out.append(np.sqrt(self.data_weight[i]) * (model - obs).ravel() / self.sigmas["landmark"])
         for i, obs in self.centres.items():
-            centre = body_centre(self._landmarks(rot, c, i, self.landmarks[i][0])) if i in self.landmarks else c[i]
+            centre = self._landmarks(rot, c, i, self.vbc0[i])[0] if i in self.vbc0 else c[i]
             out.append(np.sqrt(self.centre_weight[i]) * (centre - obs) / self.sigmas["centre"])
         return out
 
