@@ -115,8 +115,8 @@ def test_pair_sampler_crops_with_its_alignment(align):
     model = _model("T8", 0.0)
     model.pose[:3, :3] = Rotation.from_euler("y", 30.0, degrees=True).as_matrix()
     data = VariantData(0, {"pa": view}, {}, {}, {"T8": model})
-    sampler = PairSampler([data], "pa", ["T8"], SIZE, replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0),
-                                                                rotation_deg=0.0), align=align)
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0)
+    sampler = PairSampler([data], "pa", ["T8"], SIZE, still, align=align)
     a = sampler._geometry(data, "T8", np.random.default_rng(0))
     np.testing.assert_allclose(a, vertebra_patch_transform(view, model, SIZE, align=align)[0], atol=1e-12)
     assert np.allclose(a, vertebra_patch_transform(view, model, SIZE)[0]) != align
