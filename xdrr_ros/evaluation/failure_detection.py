@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.projection import VIEW_NAMES
 from ..registration.calibration import result_features
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
@@ -35,12 +36,14 @@ SHIFT_MM = 10.0
 
 
 def _crop_targets(condition, translator, oracle, displays, views, model, truth):
-    """(patch views, targets (2, S, S)) of ``condition`` for a crop about ``model``."""
-    size = translator.size
-    out = {n: translator.translate(displays[n], n, views[n], {model.label: model})[model.label] for n in views}
-    pviews = [views[n].with_patch_transform(out[n].a, size, size) for n in views]
+    """(patch views, targets (2, S, S)) of ``condition`` for the translator's crop about ``model``."""
+    from .pipeline import _translated_targets
+
     if condition == "translated":
-        return pviews, np.stack([out[n].image[1] for n in views])
+        return _translated_targets(translator, displays, views, {model.label: model})[model.label]
+    size = translator.size
+    pviews = [views[n].with_patch_transform(translator.crop_transform(views[n], model), size, size)
+              for n in VIEW_NAMES]
     oracle.add_object("truth", truth.mesh)
     oracle.set_views(pviews)
     images = oracle.render("truth", truth.pose[None])[0]

@@ -72,7 +72,8 @@ def build_setup(registration_config, n_modes=10, workers=1, targets="translator"
 
 
 def _oracle_targets(truth, views, initial, size):
-    """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in the translator's crops."""
+    """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in image-aligned vertebra
+    crops about the initial models (a registration target needs no particular crop orientation)."""
     from ..drr.renderer import MeshDRRRenderer
     from ..geometry.patch import vertebra_patch_transform
 

@@ -105,11 +105,16 @@ class Translator:
         #: crops turned upright along each vertebra's projected axis (weights' ``crop_alignment``)
         self.align = self.metadata[views[0]].get("crop_alignment", "image") == "vertebra"
 
+    def crop_transform(self, view, model):
+        """3x3 full-image -> patch transform of ``model``'s crop in ``view`` (the weights' size, dilation and
+        crop alignment)."""
+        return vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)[0]
+
     def crops(self, image, view, models, bone_bright=True):
         """{label: (normalised input (S, S), A)} for the models (world poses) in one view."""
         out = {}
         for label, model in models.items():
-            a, _ = vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)
+            a = self.crop_transform(view, model)
             out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright), a)
         return out
 
