@@ -71,7 +71,7 @@ def bag_pair(bag):
 
     from .conversions import array_to_image_msg, image_msg_to_array
     from .mcap_recorder import message_class
-    from .mcap_replay import bag_file
+    from .mcap_bag import bag_file
 
     models, pair = None, {}
     with open(bag_file(bag), "rb") as f:

@@ -11,7 +11,6 @@ starved recorder are lost on top).
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -23,6 +22,7 @@ import numpy as np
 
 from .. import cli_args as check
 from .mcap_bag import bag_file
+from .node_processes import child_env
 from .mcap_intact import IntactReader
 from .mcap_recover import default_output
 
@@ -39,9 +39,7 @@ def add_arguments(parser):
 
 
 def _child(args):
-    env = dict(os.environ)
-    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # the child bootstraps its own library paths
-    return subprocess.Popen([sys.executable, "-m", "xdrr_ros.cli", *args], env=env, text=True,
+    return subprocess.Popen([sys.executable, "-m", "xdrr_ros.cli", *args], env=child_env(), text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
@@ -68,11 +66,11 @@ def _one_run(node, topic, folder, args):
     killed_ns = time.time_ns()
     rec.communicate(timeout=20)
     out = subprocess.run([sys.executable, "-m", "xdrr_ros.cli", "bag", "recover", folder], capture_output=True,
-                         text=True, env=dict(os.environ), timeout=60).stdout
+                         text=True, env=child_env(), timeout=60).stdout
     recovered = int(re.search(r"recovered (\d+) messages", out).group(1))
     newest = max((m.log_time for _, m in IntactReader(bag_file(default_output(folder))).messages()), default=0)
     return {"sent": sent, "recovered": recovered, "lost": sent - recovered, "lost_s": (sent - recovered) / args.hz,
-            "newest_recovered_age_s": (killed_ns - newest) / 1e9 if newest else None}
+            "newest_recovered_age_s": (killed_ns - newest) / 1e9 if newest else float("nan")}
 
 
 def run(args):

@@ -105,10 +105,3 @@ class StampSynchroniser:
         the drops + ``queued`` for every input; ``max_queued`` never exceeds :attr:`queue_size`."""
         return {k: {"received": self._received[k], "matched": self.matched, "dropped": dict(self._dropped_counts[k]),
                     "queued": len(q), "max_queued": self._max_queued[k]} for k, q in self._queues.items()}
-
-    def clear(self):
-        """Forget everything queued (counted as dropped: ``cleared``)."""
-        for k, q in self._queues.items():
-            while q:
-                self._drop(k, q.popleft()[0], "cleared")
-        self._newest = float("-inf")

@@ -22,6 +22,7 @@ import sys
 import numpy as np
 
 from .. import cli_args as check
+from .node_processes import child_env
 
 HOST_A = "replay,translator,registration,collector"
 HOST_B = "spine,collector"
@@ -156,7 +157,7 @@ def run(args):
         return 0
     params = [f"registration.max_evaluations={args.max_evaluations}", "registration.restarts=0",
               "translator.threads=1"]
-    env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(1 + os.getpid() % 100)))
+    env = dict(child_env(), ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(1 + os.getpid() % 100)))
     rows = {"one_process": [], "two_hosts": []}
     agree, received, sizes = [], [], []
     with netns.HostPair(f"b{os.getpid() % 10000}", subnet=8) as hosts:
