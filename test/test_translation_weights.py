@@ -94,3 +94,17 @@ def test_missing_and_mismatched_weights_are_clear_errors(tmp_path):
     with pytest.raises(TranslatorWeightsError, match="no weights for view 'ap'"):
         Translator(views=("pa",)).translate(np.zeros((8, 8)), "ap", None, {})
     assert WEIGHTS_DIR.is_dir()
+
+
+@pytest.mark.parametrize("field, pa, lat", [("patch_size", 64, 32), ("dilation", 1.5, 2.0),
+                                            ("crop_alignment", "vertebra", "image")])
+def test_views_whose_weights_disagree_are_refused(tmp_path, field, pa, lat):
+    from xdrr_ros.translation.networks import UNetGenerator
+    from xdrr_ros.translation.translator import export_weights
+
+    for view, value in (("pa", pa), ("lat", lat)):
+        export_weights(UNetGenerator(ngf=2, depth=5), view, weights_path(view, tmp_path),
+                       {"patch_size": 32, "dilation": 1.5, "crop_alignment": "image", field: value})
+    with pytest.raises(TranslatorWeightsError, match=f"views 'pa' .*'lat' .*disagree on {field}"):
+        Translator(weights_dir=tmp_path)
+    assert Translator(views=("lat",), weights_dir=tmp_path).metadata["lat"][field] == lat

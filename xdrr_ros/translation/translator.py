@@ -100,10 +100,19 @@ class Translator:
         self.generators, self.metadata = {}, {}
         for v in views:
             self.generators[v], self.metadata[v] = load_generator(v, size, weights_dir)
-        self.size = int(self.metadata[views[0]]["patch_size"])
-        self.dilation = float(self.metadata[views[0]].get("dilation", DEFAULT_DILATION))
+        self.size = int(self._shared("patch_size", None))
+        self.dilation = float(self._shared("dilation", DEFAULT_DILATION))
         #: crops turned upright along each vertebra's projected axis (weights' ``crop_alignment``)
-        self.align = self.metadata[views[0]].get("crop_alignment", "image") == "vertebra"
+        self.align = self._shared("crop_alignment", "image") == "vertebra"
+
+    def _shared(self, field, default):
+        """The value of metadata ``field`` (``default`` where absent) that every view's weights agree on;
+        raises TranslatorWeightsError naming the views where they disagree."""
+        values = {v: meta.get(field, default) for v, meta in self.metadata.items()}
+        if len(set(values.values())) > 1:
+            found = ", ".join(f"'{v}' {value!r}" for v, value in values.items())
+            raise TranslatorWeightsError(f"the translator weights of views {found} disagree on {field}")
+        return next(iter(values.values()))
 
     def crop_transform(self, view, model):
         """3x3 full-image -> patch transform of ``model``'s crop in ``view`` (the weights' size, dilation and
