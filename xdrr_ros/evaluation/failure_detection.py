@@ -122,14 +122,14 @@ def _row(res, cfg, truth, variant, level, trial, condition, fault):
             "confidence": float(res.confidence), "features": feats.tolist()}
 
 
-def run_cases(seeds, levels, trials, seed, conditions=CONDITIONS, faults=FAULTS, progress=print):
-    """Rows for every variant seed (see module doc); registration without calibration (the raw rule)."""
+def run_cases(seeds, levels, trials, seed, translator, conditions=CONDITIONS, faults=FAULTS, progress=print):
+    """Rows for every variant seed (see module doc) with ``translator`` (a loaded
+    :class:`~xdrr_ros.translation.translator.Translator`); registration without calibration (the raw rule)."""
     from ..drr.renderer import MeshDRRRenderer
     from ..registration import RegistrationConfig, VertebraRegistrar
     from ..translation import dataset as ds
-    from ..translation.translator import Translator
 
-    translator, oracle = Translator(), MeshDRRRenderer()
+    oracle = MeshDRRRenderer()
     registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
     starts = random_starts(trials, seed)
     rows = []

@@ -75,13 +75,13 @@ def run(args):
     t0 = time.perf_counter()
     cal_seeds = ds.evaluation_seeds(args.calibration_seed, args.variants)
     test_seeds = ds.evaluation_seeds(args.seed, args.variants)
+    translator = Translator()
     if args.from_cases:
         cases = json.loads(pathlib.Path(args.from_cases).read_text())["cases"]
         cal_rows, test_rows = cases["calibration"], cases["test"]
     else:
-        cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed)
-        test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed)
-    translator = Translator()
+        cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator)
+        test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator)
     weights = {v: translator.metadata[v].get("exported") for v in translator.metadata}
     provenance = {"command": "xdrr evaluate failures " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
