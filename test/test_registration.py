@@ -159,6 +159,10 @@ def test_registrar_rigid_and_unknown_level(scene):
     res = reg.register("L1", views, target, gt @ pose_vector_to_matrix([2.0, -2.0, 1.0, 4.0, 3.0, -5.0]))
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
     assert reg.register("T3", views, target, gt).status == RegistrationStatus.SKIPPED
+    assert {"L1", "L1" + COARSE_SUFFIX} <= set(reg.renderer.object_names)
+    reg.remove_model("L1")
+    assert reg.levels == () and not {"L1", "L1" + COARSE_SUFFIX} & set(reg.renderer.object_names)
+    assert reg.register("L1", views, target, gt).status == RegistrationStatus.SKIPPED
 
 
 def test_scale_mode_recovers_uniform_scale(scene):

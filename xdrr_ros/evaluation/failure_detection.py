@@ -109,7 +109,7 @@ def _variant_cases(d, translator, oracle, registrar, levels, starts, conditions,
                     pv, tg = faulty_target(fault, pviews, images, rng, neighbour, shifted)
                     res = registrar.register(name, pv, np.asarray(tg, np.float32), init.pose, seed=seed * 1000 + k)
                     rows.append(_row(res, registrar.config, gt.landmarks_world(), d.seed, lv, k, condition, fault))
-        registrar.renderer.remove_object(name)
+        registrar.remove_model(name)
     return rows
 
 

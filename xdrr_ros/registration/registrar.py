@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .optimiser import RegistrationConfig, add_registration_object, register
+from .optimiser import COARSE_SUFFIX, RegistrationConfig, add_registration_object, register
 from .result import RegistrationResult
 
 
@@ -46,6 +46,13 @@ class VertebraRegistrar:
         modes = None if shape_model is None else shape_model.modes
         add_registration_object(self._renderer, label, mesh, modes=modes, coarse_faces=self.config.coarse_faces)
         self._models[label] = (np.asarray(landmarks_local, dtype=float), shape_model)
+
+    def remove_model(self, label):
+        """Drop the model of ``label`` and its renderer objects (the mesh and its coarse twin)."""
+        del self._models[label]
+        self._renderer.remove_object(label)
+        if label + COARSE_SUFFIX in self._renderer.object_names:
+            self._renderer.remove_object(label + COARSE_SUFFIX)
 
     def register(self, label, views, targets, initial_pose, weights=None, **overrides):
         """Register ``label`` onto ``targets`` (V, H, W) seen through the patch ``views``; ``overrides`` replace
