@@ -32,7 +32,7 @@ from scipy.sparse import lil_matrix
 from scipy.spatial.transform import Rotation
 
 from ..geometry.vertebra_frame import body_centre
-from .model import relative_transform, rigid_parts
+from .model import rigid_parts
 
 
 @dataclass
@@ -47,7 +47,8 @@ class SpineFit:
 
 
 class _Problem:
-    """Residuals of the fit over the labels ``levels`` (consecutive subset of the statistics' levels)."""
+    """Residuals of the fit over the labels ``levels`` (consecutive subset of the statistics' levels), evaluated
+    for all vertebrae and pairs at once (the solver's finite differences call them hundreds of times)."""
 
     def __init__(self, stats, levels, poses, landmarks, centres, sigmas):
         self.stats, self.levels, self.sigmas = stats, list(levels), sigmas
@@ -55,15 +56,25 @@ class _Problem:
         self.r0 = np.array([p[0] for p in parts])
         self.c0 = np.array([p[1] for p in parts])
         self.s = np.array([p[2] for p in parts])
-        self.landmarks = {i: (np.asarray(landmarks[lv][0], float), np.asarray(landmarks[lv][1], float))
-                          for i, lv in enumerate(self.levels) if landmarks and lv in landmarks}
-        self.centres = {i: np.asarray(centres[lv], float) for i, lv in enumerate(self.levels)
-                        if centres and lv in centres}
-        # the body centre (VBC) at the start pose of each vertebra with landmarks: what its centre datum moves
-        self.vbc0 = {i: body_centre(p0)[None] for i, (p0, _) in self.landmarks.items()}
-        self.pairs = [(i, i + 1, stats.pair_index(a, b)) for i, (a, b) in enumerate(zip(self.levels, self.levels[1:]))
-                      if stats.pair_index(a, b) is not None]
-        self.adjacent_pairs = [a for a in range(len(self.pairs) - 1) if self.pairs[a][1] == self.pairs[a + 1][0]]
+        idx = [i for i, lv in enumerate(self.levels) if landmarks and lv in landmarks]
+        self.lm_index = np.array(idx, int)
+        self.lm_start = np.array([landmarks[self.levels[i]][0] for i in idx], float).reshape(-1, 4, 3)
+        self.lm_obs = np.array([landmarks[self.levels[i]][1] for i in idx], float).reshape(-1, 4, 3)
+        idx = [i for i, lv in enumerate(self.levels) if centres and lv in centres]
+        self.c_index = np.array(idx, int)
+        self.c_obs = np.array([centres[self.levels[i]] for i in idx], float).reshape(-1, 3)
+        # the point a centre datum moves: the body centre (VBC) at the start pose of a vertebra with landmarks,
+        # else the pose centre c0 (which moves to c)
+        start_vbc = {i: body_centre(p0) for i, p0 in zip(self.lm_index, self.lm_start)}
+        self.c_start = np.array([start_vbc.get(i, self.c0[i]) for i in idx], float).reshape(-1, 3)
+        pairs = [(i, i + 1, stats.pair_index(a, b)) for i, (a, b) in enumerate(zip(self.levels, self.levels[1:]))
+                 if stats.pair_index(a, b) is not None]
+        self.pairs = np.array(pairs, int).reshape(-1, 3)
+        self.adjacent_pairs = np.array([a for a in range(len(pairs) - 1) if pairs[a][1] == pairs[a + 1][0]], int)
+        k = self.pairs[:, 2]
+        self.mean_rot_t = np.transpose(stats.mean_relative[k, :3, :3], (0, 2, 1))
+        self.mean_trans = stats.mean_relative[k, :3, 3]
+        self.pair_sd = np.concatenate([stats.rotation_sd_deg[k], stats.translation_sd_mm[k]], axis=1)
         self.data_weight = np.ones(len(self.levels))
         self.centre_weight = np.ones(len(self.levels))
 
@@ -73,39 +84,34 @@ class _Problem:
         rot = Rotation.from_rotvec(np.deg2rad(x[:, :3])).as_matrix() @ self.r0
         return rot, self.c0 + x[:, 3:]
 
-    def _landmarks(self, rot, c, i, points):
-        """Points (k, 3) given at vertebra i's start pose, moved with its rigid correction."""
-        return c[i] + (rot[i] @ self.r0[i].T @ (points - self.c0[i]).T).T
+    def _moved(self, rot, c, index, points):
+        """Points (m, k, 3) given at the start poses of vertebrae ``index`` (m,), moved with their corrections."""
+        delta = rot[index] @ np.transpose(self.r0[index], (0, 2, 1))
+        return c[index, None] + np.einsum("mij,mkj->mki", delta, points - self.c0[index, None])
 
-    def _data(self, rot, c, x):
-        out = []
-        for i, (p0, obs) in self.landmarks.items():
-            model = self._landmarks(rot, c, i, p0)
-            out.append(np.sqrt(self.data_weight[i]) * (model - obs).ravel() / self.sigmas["landmark"])
-        for i, obs in self.centres.items():
-            centre = self._landmarks(rot, c, i, self.vbc0[i])[0] if i in self.vbc0 else c[i]
-            out.append(np.sqrt(self.centre_weight[i]) * (centre - obs) / self.sigmas["centre"])
-        return out
+    def _data(self, rot, c):
+        lm = self._moved(rot, c, self.lm_index, self.lm_start) - self.lm_obs
+        lm *= (np.sqrt(self.data_weight[self.lm_index]) / self.sigmas["landmark"])[:, None, None]
+        ce = self._moved(rot, c, self.c_index, self.c_start[:, None])[:, 0] - self.c_obs
+        ce *= (np.sqrt(self.centre_weight[self.c_index]) / self.sigmas["centre"])[:, None]
+        return [lm.ravel(), ce.ravel()]
 
-    def _deviations(self, rot, c):
-        """Per pair: the relative transform's deviation from the template's mean, in SD units (6,)."""
-        out = []
-        for i, j, k in self.pairs:
-            ti, tj = np.eye(4), np.eye(4)
-            ti[:3, :3], ti[:3, 3] = rot[i] * self.s[i], c[i]
-            tj[:3, :3], tj[:3, 3] = rot[j] * self.s[j], c[j]
-            rel = relative_transform(ti, tj)
-            mean = self.stats.mean_relative[k]
-            drot = Rotation.from_matrix(mean[:3, :3].T @ rel[:3, :3]).as_rotvec(degrees=True)
-            out.append(np.r_[drot / self.stats.rotation_sd_deg[k], (rel[:3, 3] - mean[:3, 3])
-                             / self.stats.translation_sd_mm[k]])
-        return out
+    def deviations(self, rot, c):
+        """Per pair: the relative transform's deviation from the template's mean, in SD units (pairs, 6)."""
+        if not len(self.pairs):
+            return np.zeros((0, 6))
+        i, j = self.pairs[:, 0], self.pairs[:, 1]
+        rot_i_t = np.transpose(rot[i], (0, 2, 1))
+        drot = Rotation.from_matrix(self.mean_rot_t @ rot_i_t @ rot[j]).as_rotvec(degrees=True)
+        rel_t = np.einsum("pij,pj->pi", rot_i_t, c[j] - c[i]) / self.s[i, None]
+        return np.concatenate([drot, rel_t - self.mean_trans], axis=1) / self.pair_sd
 
     def _prior(self, rot, c):
-        dev = self._deviations(rot, c)
-        out = [self.sigmas["mean_weight"] * d for d in dev]
+        dev = self.deviations(rot, c)
+        out = [self.sigmas["mean_weight"] * dev.ravel()]
         if self.sigmas["difference"]:
-            out += [(dev[a + 1] - dev[a]) / np.sqrt(2.0) for a in self.adjacent_pairs]
+            a = self.adjacent_pairs
+            out.append(((dev[a + 1] - dev[a]) / np.sqrt(2.0)).ravel())
         return out
 
     def residuals(self, x):
@@ -113,11 +119,11 @@ class _Problem:
         rot, c = self.poses(x)
         xr = x.reshape(-1, 6)
         anchors = [xr[:, 3:].ravel() / self.sigmas["anchor_mm"], (xr[:, :3] / self.sigmas["anchor_deg"]).ravel()]
-        return np.concatenate(self._data(rot, c, x) + self._prior(rot, c) + anchors)
+        return np.concatenate(self._data(rot, c) + self._prior(rot, c) + anchors)
 
     def sparsity(self):
         """Jacobian sparsity pattern (residual rows x 6n unknowns)."""
-        blocks = [(12, [i]) for i in self.landmarks] + [(3, [i]) for i in self.centres]
+        blocks = [(12, [i]) for i in self.lm_index] + [(3, [i]) for i in self.c_index]
         blocks += [(6, [i, j]) for i, j, _ in self.pairs]
         if self.sigmas["difference"]:
             blocks += [(6, [self.pairs[a][0], self.pairs[a][1], self.pairs[a + 1][1]]) for a in self.adjacent_pairs]
@@ -135,13 +141,11 @@ class _Problem:
         return pattern
 
     def data_rms_mm(self, x):
-        """{index: RMS data distance (mm)} at x."""
+        """{index: RMS data distance (mm)} at x: of the landmarks where given, else of the centre."""
         rot, c = self.poses(x)
-        out = {}
-        for i, (p0, obs) in self.landmarks.items():
-            out[i] = float(np.sqrt(((self._landmarks(rot, c, i, p0) - obs) ** 2).sum(-1).mean()))
-        for i, obs in self.centres.items():
-            out[i] = float(np.linalg.norm(c[i] - obs)) if i not in out else out[i]
+        out = {int(i): float(np.linalg.norm(c[i] - obs)) for i, obs in zip(self.c_index, self.c_obs)}
+        lm = self._moved(rot, c, self.lm_index, self.lm_start) - self.lm_obs
+        out.update({int(i): float(r) for i, r in zip(self.lm_index, np.sqrt((lm ** 2).sum(-1).mean(-1)))})
         return out
 
 
@@ -169,11 +173,11 @@ def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_la
     q = np.array([max(float((weights or {}).get(lv, 1.0)), 0.0) for lv in levels])
     h = np.ones(len(levels))
     x, nfev, pattern = np.zeros(6 * len(levels)), 0, prob.sparsity()
-    sigma = sigma_landmark_mm if prob.landmarks else sigma_centre_mm
+    sigma = sigma_landmark_mm if len(prob.lm_index) else sigma_centre_mm
     qc = np.array([max(float((centre_weights or {}).get(lv, 1.0)), 0.0) for lv in levels])
     for _ in range(max(1, int(robust_iterations))):
         prob.data_weight = q * h
-        prob.centre_weight = qc if prob.landmarks else prob.data_weight
+        prob.centre_weight = qc if len(prob.lm_index) else prob.data_weight
         sol = least_squares(prob.residuals, x, jac_sparsity=pattern, method="trf", x_scale=1.0, xtol=1e-8)
         x, nfev = sol.x, nfev + sol.nfev
         r = prob.data_rms_mm(x)
