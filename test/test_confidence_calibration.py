@@ -70,6 +70,10 @@ def test_fits_on_a_bound_or_not_stabilised_never_pass():
     for at_bound, converged, why in ((True, True, "bound"), (False, False, "stabilised")):
         f = fit_features([0.99, 0.99], [0.99, 0.99], np.zeros(6), at_bound, converged, 5.0, 10.0)
         assert not cal.ok(f) and cal.probability(f) == 0.0 and why in cal.why_not_ok(f)
+    both = fit_features([0.5, 0.5], [0.5, 0.5], np.zeros(6), True, False, 5.0, 10.0)
+    assert cal.why_not_ok(both) == ("calibrated P(error < 2 mm) 0.00: parameter(s) at the search bound; "
+                                    "evaluation cap reached before the parameters stabilised; "
+                                    f"smoothed NCC 0.500 < {cal.score_threshold:.3f}")
 
 
 def test_unusable_calibration_files_say_why(tmp_path):
@@ -92,7 +96,9 @@ def test_calibrated_status_rules():
     assert classify_calibrated(cal, perfect, 0.98)[0] == RegistrationStatus.OK
     status, message, p = classify_calibrated(cal, poor, 0.45)
     assert status == RegistrationStatus.LOW_CONFIDENCE and "calibrated P(error < 2 mm)" in message and p < 0.5
-    assert classify_calibrated(cal, poor, 0.1)[0] == RegistrationStatus.FAILED
+    assert f"smoothed NCC 0.450 < {cal.score_threshold:.3f}" in message
+    status, message, _ = classify_calibrated(cal, poor, 0.1)
+    assert status == RegistrationStatus.FAILED and message.startswith("final similarity too low (confidence 0.10")
 
 
 @pytest.fixture(scope="module")

@@ -66,12 +66,18 @@ def result_features(result, translation_range_mm, rotation_range_deg):
                         rotation_range_deg)
 
 
+def gate_failures(features):
+    """{reason: failed (n,)} of the gates on feature vectors (n, F) or (F,): a fit that fails one never passes."""
+    f = np.atleast_2d(np.asarray(features, float))
+    return {"parameter(s) at the search bound": f[:, FEATURES.index("at_bound")] > 0.5,
+            "evaluation cap reached before the parameters stabilised": f[:, FEATURES.index("converged")] < 0.5}
+
+
 def score_and_gate(features):
     """(score (n,), gated out (n,)) of feature vectors (n, F) or (F,): the smoothed NCC of the worse view,
-    and whether the fit ended on a bound or did not stabilise."""
+    and whether the fit fails a gate (:func:`gate_failures`: it ended on a bound or did not stabilise)."""
     f = np.atleast_2d(np.asarray(features, float))
-    gated = (f[:, FEATURES.index("at_bound")] > 0.5) | (f[:, FEATURES.index("converged")] < 0.5)
-    return f[:, FEATURES.index(SCORE_FEATURE)], gated
+    return f[:, FEATURES.index(SCORE_FEATURE)], np.any(list(gate_failures(f).values()), axis=0)
 
 
 @dataclass(frozen=True)
@@ -104,11 +110,10 @@ class ConfidenceCalibration:
 
     def why_not_ok(self, features):
         """Why a fit (F,) does not pass ('' when it does)."""
-        f = dict(zip(FEATURES, np.asarray(features, float)))
-        problems = ["parameter(s) at the search bound"] if f["at_bound"] > 0.5 else []
-        problems += ["evaluation cap reached before the parameters stabilised"] if f["converged"] < 0.5 else []
-        if f[SCORE_FEATURE] < self.score_threshold:
-            problems.append(f"smoothed NCC {f[SCORE_FEATURE]:.3f} < {self.score_threshold:.3f}")
+        score = score_and_gate(features)[0][0]
+        problems = [why for why, failed in gate_failures(features).items() if failed[0]]
+        if score < self.score_threshold:
+            problems.append(f"smoothed NCC {score:.3f} < {self.score_threshold:.3f}")
         return (f"calibrated P(error < 2 mm) {self.probability(features):.2f}: " + "; ".join(problems)
                 if problems else "")
 

@@ -114,8 +114,7 @@ def confidence_from_ncc(ncc_per_view):
 def classify(confidence, converged, at_bound, low_confidence=0.9, failed_confidence=0.3):
     """(status, message) from the confidence and the convergence flags (rules in the module docstring)."""
     if confidence < failed_confidence:
-        return RegistrationStatus.FAILED, (f"final similarity too low (confidence {confidence:.2f} < "
-                                           f"{failed_confidence}): wrong structure or unusable target")
+        return RegistrationStatus.FAILED, _too_low(confidence, failed_confidence)
     problems = []
     if confidence < low_confidence:
         problems.append(f"confidence {confidence:.2f} < {low_confidence}")
@@ -128,13 +127,18 @@ def classify(confidence, converged, at_bound, low_confidence=0.9, failed_confide
     return RegistrationStatus.OK, ""
 
 
+def _too_low(confidence, failed_confidence):
+    """The FAILED message of a raw NCC confidence below ``failed_confidence``."""
+    return (f"final similarity too low (confidence {confidence:.2f} < {failed_confidence}): wrong structure or "
+            "unusable target")
+
+
 def classify_calibrated(calibration, features, ncc_confidence, failed_confidence=0.3):
     """(status, message, confidence) with a calibration: confidence = P(error < 2 mm); FAILED below
     ``failed_confidence`` of the raw NCC confidence, OK when the calibration passes the fit."""
     p = float(calibration.probability(features))
     if ncc_confidence < failed_confidence:
-        status, message = classify(ncc_confidence, True, [], 1.0, failed_confidence)
-        return status, message, p
+        return RegistrationStatus.FAILED, _too_low(ncc_confidence, failed_confidence), p
     if not calibration.ok(features):
         return RegistrationStatus.LOW_CONFIDENCE, calibration.why_not_ok(features), p
     return RegistrationStatus.OK, "", p
