@@ -36,6 +36,21 @@ class ManagedNode(LifecycleNode):
         ``pairs_seen``, ``pairs_done``, ``dropped_pairs`` and ``in_flight`` (seen = done + dropped + in flight)."""
         return None
 
+    def _pair_counts(self, seen, dropped, unit, history_depth, queued=0):
+        """The pair accounting of :meth:`load_counts` with the worker's counts: ``dropped_<stage>`` for each of
+        ``dropped`` ({stage: count}) and the worker's ``superseded`` and ``failed``, ``pairs_seen`` (``seen``),
+        ``pairs_done``, ``dropped_pairs``, ``in_flight`` (``queued`` ahead of the worker, waiting, running),
+        the worker's ``<unit>_waiting``, ``<unit>_max_waiting``, ``<unit>_waiting_bound`` and
+        ``dds_history_depth``."""
+        work = self._worker.counts()
+        dropped = {**dropped, "superseded": work["superseded"], "failed": work["failed"]}
+        values = {f"dropped_{k}": v for k, v in dropped.items()}
+        values.update({"pairs_seen": seen, "pairs_done": work["processed"], "dropped_pairs": sum(dropped.values()),
+                       "in_flight": queued + work["waiting"] + work["running"], f"{unit}_waiting": work["waiting"],
+                       f"{unit}_max_waiting": work["max_waiting"], f"{unit}_waiting_bound": work["waiting_bound"],
+                       "dds_history_depth": history_depth})
+        return values
+
     def report_load(self):
         """Bring the ``load`` stage up to date (published with the next period): OK while no pair was dropped,
         WARN once one was (load shedding; the counters are cumulative since configure)."""

@@ -211,16 +211,9 @@ class RegistrationNode(ManagedNode):
         frame was being registered (at most ``frames_waiting_bound`` waits), failed."""
         if self._worker is None:
             return None
-        work = self._worker.counts()
-        dropped = {"lost_dds": self._gaps.lost, "rejected": self._arrays_rejected, "superseded": work["superseded"],
-                   "failed": work["failed"]}
-        values = {f"dropped_{k}": v for k, v in dropped.items()}
-        values.update({"pairs_seen": self._gaps.published, "pairs_done": work["processed"],
-                       "dropped_pairs": sum(dropped.values()), "in_flight": work["waiting"] + work["running"],
-                       "arrays_received": self._gaps.received, "frames_waiting": work["waiting"],
-                       "frames_max_waiting": work["max_waiting"], "frames_waiting_bound": work["waiting_bound"],
-                       "dds_history_depth": RESULT_DEPTH})
-        return values
+        dropped = {"lost_dds": self._gaps.lost, "rejected": self._arrays_rejected}
+        return {**self._pair_counts(self._gaps.published, dropped, "frames", RESULT_DEPTH),
+                "arrays_received": self._gaps.received}
 
     # --- work (job thread) ----------------------------------------------------------------------------------
     def _start_pose(self, label, stamp):

@@ -225,7 +225,7 @@ class TranslatorNode(ManagedNode):
         synchroniser drops, queued and the most ever queued (bound ``sync_queue_bound``)."""
         if self._sync is None:
             return None
-        sync, work = self._sync.counts(), self._worker.counts()
+        sync = self._sync.counts()
         values = {}
         for key, c in sync.items():
             name, gaps = f"{key[0]}_{key[1]}", self._gaps[key]
@@ -235,15 +235,10 @@ class TranslatorNode(ManagedNode):
                            f"{name}_queued": c["queued"], f"{name}_max_queued": c["max_queued"]})
         pa = sync[("pa", "image")]
         dropped = {"lost_dds": self._gaps[("pa", "image")].lost, "invalid": self._invalid[("pa", "image")],
-                   "sync": sum(pa["dropped"].values()), "rejected": self._sets_rejected,
-                   "superseded": work["superseded"], "failed": work["failed"]}
-        values.update({f"dropped_{k}": v for k, v in dropped.items()})
-        values.update({"pairs_seen": self._gaps[("pa", "image")].published, "pairs_done": work["processed"],
-                       "dropped_pairs": sum(dropped.values()),
-                       "in_flight": pa["queued"] + work["waiting"] + work["running"],
-                       "sets_matched": self._sync.matched, "sets_waiting": work["waiting"],
-                       "sets_max_waiting": work["max_waiting"], "sets_waiting_bound": work["waiting_bound"],
-                       "sync_queue_bound": self._sync.queue_size, "dds_history_depth": XRAY_DEPTH})
+                   "sync": sum(pa["dropped"].values()), "rejected": self._sets_rejected}
+        values.update(self._pair_counts(self._gaps[("pa", "image")].published, dropped, "sets", XRAY_DEPTH,
+                                        queued=pa["queued"]))
+        values.update({"sets_matched": self._sync.matched, "sync_queue_bound": self._sync.queue_size})
         return values
 
 
