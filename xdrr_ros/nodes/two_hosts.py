@@ -44,9 +44,10 @@ def _host(nodes, out, params, bag, extra=()):
 
 
 def _start(popen, argv, env, log_path):
-    """Start a host process and wait for its ``ready`` line (its nodes are configured)."""
-    log = open(log_path, "w")
-    proc = popen(argv, env=env, stdout=subprocess.PIPE, stderr=log, text=True)
+    """Start a host process (its stderr to ``log_path``) and wait for its ``ready`` line (its nodes are
+    configured)."""
+    with open(log_path, "w") as log:  # the child holds its own copy of the handle
+        proc = popen(argv, env=env, stdout=subprocess.PIPE, stderr=log, text=True)
     for line in proc.stdout:
         if line.strip() == "ready":
             return proc
@@ -80,6 +81,7 @@ def run_two_hosts(hosts, env, folder, params, bag, timeout=300.0):
     b = _start(lambda argv, **kw: hosts.popen("b", argv, **kw),
                _host(HOST_B, folder / "host_b.json", params, bag, ["--timeout", str(timeout)]),
                host_env(env, hosts.addresses["a"]), folder / "host_b.log")
+    a = None
     try:
         a = _start(lambda argv, **kw: hosts.popen("a", argv, **kw),
                    _host(HOST_A, folder / "host_a.json", params, bag, ["--expect-spine", "--timeout", str(timeout)]),
@@ -87,7 +89,7 @@ def run_two_hosts(hosts, env, folder, params, bag, timeout=300.0):
         _finish(b, timeout + 30.0)
         _finish(a, 60.0)
     finally:
-        for p in (b, locals().get("a")):
+        for p in (b, a):
             if p is not None and p.poll() is None:
                 p.kill()
     return (json.loads((folder / "host_a.json").read_text()), json.loads((folder / "host_b.json").read_text()),
