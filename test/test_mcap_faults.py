@@ -269,6 +269,19 @@ def test_replay_plays_the_intact_part_and_names_the_offset(tmp_path, rclpy_conte
     assert f"replay finished: {before} messages published" in res.stderr
 
 
+@pytest.mark.parametrize("kind", ["sound", "truncated"])
+def test_reading_twice_gives_the_same_counts(tmp_path, chunked_bag, kind):
+    path = chunked_bag[0] if kind == "sound" else _damaged(tmp_path, chunked_bag, kind)[0]
+    reader = IntactReader(path)
+
+    def counts():
+        n = reader.read_all()
+        return n, reader.chunks, reader.orphans, len(reader.schemas), len(reader.channels), reader.stop, reader.header
+
+    first = counts()
+    assert first[1] == (CHUNKS if kind == "sound" else 4) and counts() == first
+
+
 def test_replay_of_a_file_that_is_no_mcap_is_a_clear_error(tmp_path):
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(b"this is not an MCAP file at all" * 4)

@@ -67,13 +67,18 @@ class IntactReader:
     def __init__(self, path):
         self.path = os.fspath(path)
         self.size = os.path.getsize(self.path)
+        self._reset()
+
+    def _reset(self):
+        """Forget what an earlier read found."""
         self.header, self.stop = None, None
         self.schemas, self.channels = {}, {}
         self.chunks, self.orphans = 0, 0   # complete chunks read; messages whose channel never appeared
 
     def messages(self):
-        """Yield ``(channel, message)`` for every message of the intact records, in file order."""
-        self.stop = None
+        """Yield ``(channel, message)`` for every message of the intact records, in file order (each read
+        starts afresh: ``stop`` and the counts are the last read's)."""
+        self._reset()
         with open(self.path, "rb") as f:
             records = StreamReader(_ExactReads(f), emit_chunks=True, validate_crcs=True,
                                    record_size_limit=self.size).records

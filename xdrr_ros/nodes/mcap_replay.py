@@ -22,6 +22,7 @@ before the first message.
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import time
@@ -95,13 +96,17 @@ class McapReplay(Node):
             self._pubs[ch.id] = self.create_publisher(message_class(schema.name), ch.topic, _channel_qos(ch))
         self.get_logger().info(f"replaying {self.path}: {len(self._pubs)} topics")
 
-    def _messages(self, f):
-        """(channel, message) in log-time order from a sound file, else the intact part in file order."""
+    def _messages(self):
+        """(channel, message) in log-time order from a sound file (its CRCs checked by :meth:`_check_file`),
+        else the intact part in file order."""
         from mcap.reader import make_reader
 
-        if self.damage is None:
-            return ((c, m) for _, c, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=True))
-        return IntactReader(self.path).messages()
+        if self.damage is not None:
+            yield from IntactReader(self.path).messages()
+            return
+        with open(self.path, "rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                yield channel, message
 
     def _publish_clock(self):
         if self._bag_time is not None and self._clock_pub is not None:
@@ -132,8 +137,8 @@ class McapReplay(Node):
         rate = float(self.get_parameter("rate").value)
         offset_ns = int(float(self.get_parameter("start_offset").value) * 1e9)
         start_wall, first = time.monotonic(), None
-        with open(self.path, "rb") as f:
-            for channel, message in self._messages(f):
+        with contextlib.closing(self._messages()) as messages:
+            for channel, message in messages:
                 if channel.id not in self._pubs:
                     continue
                 first = message.log_time if first is None else first
