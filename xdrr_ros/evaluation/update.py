@@ -10,7 +10,8 @@ fitted shape (the shape model at the last coefficients, as a fixed mesh) at its 
 smaller search (:data:`xdrr_ros.spine.update.UPDATE_SEARCH`; the core call
 :func:`xdrr_ros.spine.update.update_spine`), on the translator's middle channel of patches cropped about the
 last result; then regularised. Timed: translation + registration + regularisation of the update (the models of
-the last result are added to the registrar when it arrives, before the next pair: reported separately).
+the last result are added to the registrar when it arrives, before the next pair: reported separately; the
+simulated radiographs are formed before, as the C-arm would deliver them, as in :mod:`.pipeline`).
 """
 from __future__ import annotations
 
@@ -68,12 +69,11 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
 
 
-def update_once(setup, last, data, seed, workers):
-    """Warm-started update on a new pair -> (final models, results, regularisation, seconds per stage,
-    seconds to prepare the warm registrar)."""
+def update_once(setup, last, data, displays, seed, workers):
+    """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
+    -> (final models, results, regularisation, seconds per stage, seconds to prepare the warm registrar)."""
     from ..registration.spine_registrar import SpineRegistrar
     from ..spine.update import update_config, update_spine, warm_models
-    from ..translation.dataset import standard_display
     from .pipeline import _oracle_targets, _translated_targets
 
     t = time.perf_counter()
@@ -84,7 +84,6 @@ def update_once(setup, last, data, seed, workers):
         if setup.translator is None:
             targets = _oracle_targets(data.models, data.views, last, 128)
         else:
-            displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES}
             targets = _translated_targets(setup.translator, displays, data.views, last)
         translation_s = time.perf_counter() - t
         models, results, reg, sec = update_spine(setup.stats, registrar, last, targets, seed)
@@ -121,7 +120,7 @@ def run(args):
     from ..registration import RegistrationConfig
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..spine.update import UPDATE_SEARCH
-    from ..translation.dataset import evaluation_seeds
+    from ..translation.dataset import evaluation_seeds, standard_display
     from .pipeline import build_setup, landmark_stats, load_case, run_pipeline_once
 
     seed = evaluation_seeds(args.seed, 1)[0]
@@ -135,7 +134,8 @@ def run(args):
     first = landmark_stats(_errors(last, truth))
     for k in range(args.updates):
         data = moved_variant_data(seed, k + 1, with_xray=args.targets == "translator")
-        new, results, reg, sec, prepare_s = update_once(setup, last, data, seed + k + 1, args.workers)
+        displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if data.soft else None
+        new, results, reg, sec, prepare_s = update_once(setup, last, data, displays, seed + k + 1, args.workers)
         new_truth = {lv: data.models[lv] for lv in last}
         rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
                      "after": landmark_stats(_errors(new, new_truth)), "seconds": sec, "prepare_seconds": prepare_s,

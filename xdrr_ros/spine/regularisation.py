@@ -2,8 +2,11 @@
 """Regularisation after registration: the spine model fitted to all registered landmarks, weighted by each
 vertebra's confidence, so a failed or low-confidence vertebra is pulled to where its neighbours say it is.
 
-Confidence weight q (:func:`confidence_weight`): OK -> confidence^2, LOW_CONFIDENCE -> 0.1 confidence^2,
-FAILED -> 1e-3, SKIPPED -> 0 (prior only). The body-centre detections that started the pipeline, when
+Confidence weight q (:func:`confidence_weight`), an inverse error variance: a registration's confidence c
+(OK or LOW_CONFIDENCE) maps to the landmark RMS error r(c) that registrations of that confidence had on the
+validation variants (:data:`LANDMARK_RMS_BY_CONFIDENCE`), and ``q = min(1, (sqrt(3) sigma_landmark / r(c))^2)``
+(a confident fit, landmark SD ``sigma_landmark`` = 0.5 mm per axis, weighs 1); FAILED -> 1e-3, SKIPPED -> 0
+(prior only). The body-centre detections that started the pipeline, when
 given, are a second observation of each vertebra (SD = the detector's, 2 mm by default): a confident
 registration (landmark SD 0.5 mm / sqrt(q)) outweighs them, a low-confidence one is held near its detection
 and its neighbours instead of being trusted. Each vertebra moves rigidly about its body centre; its
@@ -39,15 +42,29 @@ class Regularisation:
                 "robust_weights": self.robust_weights}
 
 
-def confidence_weight(status, confidence):
+# (median confidence, landmark RMS error mm) of registered vertebrae per confidence bin, on the validation
+# variants 200-201 with translated and oracle targets (56 fits each; 3, 20, 5, 4, 24 per bin):
+# `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15, shipped translator weights of 2026-12-14).
+LANDMARK_RMS_BY_CONFIDENCE = ((0.65, 8.70), (0.77, 5.44), (0.82, 3.35), (0.95, 1.45), (0.96, 0.87))
+SIGMA_LANDMARK_MM = 0.5
+
+
+def expected_landmark_rms_mm(confidence):
+    """Landmark RMS error (mm) expected of a registration of this confidence: the table
+    :data:`LANDMARK_RMS_BY_CONFIDENCE` interpolated log-linearly, constant beyond its ends."""
+    c, r = np.array(LANDMARK_RMS_BY_CONFIDENCE).T
+    return float(np.exp(np.interp(float(confidence), c, np.log(r))))
+
+
+def confidence_weight(status, confidence, sigma_landmark_mm=SIGMA_LANDMARK_MM):
     """Data weight of a registered vertebra (module doc)."""
     status = RegistrationStatus(int(status))
-    c = float(np.clip(confidence, 0.0, 1.0))
-    return {RegistrationStatus.OK: c * c, RegistrationStatus.LOW_CONFIDENCE: 0.1 * c * c,
-            RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
+    if status in (RegistrationStatus.OK, RegistrationStatus.LOW_CONFIDENCE):
+        return min(1.0, 3.0 * sigma_landmark_mm ** 2 / expected_landmark_rms_mm(confidence) ** 2)
+    return {RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
 
 
-def regularise(stats, models, weights, sigma_landmark_mm=0.5, corrected_mm=1.0, prior="difference",
+def regularise(stats, models, weights, sigma_landmark_mm=SIGMA_LANDMARK_MM, corrected_mm=1.0, prior="difference",
                centres=None, sigma_centre_mm=DEFAULT_DETECTION_SD_MM, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
     (:func:`confidence_weight`) -> :class:`Regularisation`. ``sigma_landmark_mm``: the landmark SD of a
