@@ -193,20 +193,25 @@ class BagWriter:
         qos = qos_dicts(qos_profiles)
         metadata = {"offered_qos_profiles": yaml.safe_dump(qos, default_flow_style=False, sort_keys=False).strip()
                     if qos else "", "topic_type_hash": type_hash(type_name)}
-        self.add_recorded_topic(topic, type_name, full_definition(type_name).encode(), metadata)
+        self._register(topic, type_name, full_definition(type_name).encode(), metadata, qos)
 
     def add_recorded_topic(self, topic: str, type_name: str, definition: bytes, metadata: dict) -> None:
         """Register a topic (once) with a schema and channel metadata as recorded (``offered_qos_profiles``
         YAML, ``topic_type_hash``), e.g. read back from another bag."""
         if topic in self.topics:
             return
+        qos = yaml.safe_load(metadata.get("offered_qos_profiles") or "[]") or []
+        self._register(topic, type_name, definition, metadata, qos)
+
+    def _register(self, topic, type_name, definition, metadata, qos):
+        """Register a new topic's schema (once per type) and channel; ``qos``: its QoS dictionaries, as in
+        ``metadata``'s ``offered_qos_profiles``."""
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(name=type_name, encoding="ros2msg",
                                                                     data=definition)
         metadata = dict(metadata)
         channel = self._writer.register_channel(topic=topic, message_encoding="cdr",
                                                 schema_id=self._schemas[type_name], metadata=metadata)
-        qos = yaml.safe_load(metadata.get("offered_qos_profiles") or "[]") or []
         self.topics[topic] = {"type": type_name, "channel": channel, "qos": qos, "count": 0,
                               "hash": metadata.get("topic_type_hash", "")}
 
