@@ -18,6 +18,7 @@ slowed by the nodes' Python work; and RSS is per node.
 """
 from __future__ import annotations
 
+import copy
 import json
 import pathlib
 import tempfile
@@ -64,14 +65,16 @@ def add_arguments(parser):
 
 
 def bag_pair(bag):
-    """(initial models message, {(view, kind): message}) from the bag's first X-ray pair; images as 32FC1
-    (mono16 / 65535, what the translator makes of them anyway)."""
+    """(initial models message, {(view, kind): message}) from the bag's first X-ray pair (read no further);
+    images as 32FC1 (:func:`~.inputs.xray_image`: what the translator makes of them anyway)."""
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
 
-    from .conversions import array_to_image_msg, image_msg_to_array
-    from .mcap_recorder import message_class
+    from .conversions import array_to_image_msg
+    from .inputs import xray_image
     from .mcap_bag import bag_file
+    from .mcap_recorder import message_class
+    from .translator_node import INPUT_TOPICS
 
     models, pair = None, {}
     with open(bag_file(bag), "rb") as f:
@@ -81,10 +84,10 @@ def bag_pair(bag):
                 models = deserialize_message(message.data, message_class(schema.name))
             elif parts[0] == "xray" and (parts[1], parts[2]) not in pair:
                 pair[(parts[1], parts[2])] = deserialize_message(message.data, message_class(schema.name))
+            if models is not None and set(INPUT_TOPICS) <= set(pair):
+                break
     for view in ("pa", "lat"):
-        image = pair[(view, "image")]
-        scale = 65535.0 if image.encoding in ("mono16", "16UC1") else 1.0
-        pair[(view, "image")] = array_to_image_msg(image_msg_to_array(image) / np.float32(scale))
+        pair[(view, "image")] = array_to_image_msg(xray_image(pair[(view, "image")], INPUT_TOPICS[(view, "image")]))
     return models, pair
 
 
@@ -312,5 +315,5 @@ def run(args):
         rclpy.try_shutdown()
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(res, indent=1))
-    _print(json.loads(json.dumps(res)))
+    _print(copy.deepcopy(res))
     return 0 if res["accounting_exact"] else 1
