@@ -90,31 +90,33 @@ def test_report_reads_nested_figures():
 
 
 def test_update_spine_follows_a_small_motion():
-    from xdrr_ros.anatomy.vertebra import VertebraModel
+    """Three CT vertebrae moved together (1-2 mm, 1-1.5 deg about the spine's centre): the update's search
+    (rigid, from the last poses, coarse mesh, 2 x 2 averaged patches of 0.6 mm pixels) follows them."""
     from xdrr_ros.geometry.patch import patch_views
+    from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.spine import spine_statistics
-    from xdrr_ros.spine.synthetic import synthetic_spine
     from xdrr_ros.spine.update import update_config, update_spine
 
-    m = synthetic_vertebra()
-    levels = ["T1", "T2", "T3"]
-    poses = synthetic_spine(levels, [0, 3, 6], [5, 0, -5], [0, 2, 4], spacing_mm=40.0)
-    last = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, poses[lv]) for lv in levels}
+    ct = ct_vertebra_models()
+    levels = ["T7", "T8", "T9"]
+    last = {lv: ct[lv] for lv in levels}
     stats = spine_statistics(last)
-    motion = pose_vector_to_matrix([1.5, -1.0, 2.0, 1.0, -1.5, 1.0])
-    full = ap_lat_views(256, 300.0)
+    centre = np.mean([ct[lv].pose[:3, 3] for lv in levels], axis=0)
+    shift, unshift = np.eye(4), np.eye(4)
+    shift[:3, 3], unshift[:3, 3] = centre, -centre
+    motion = shift @ pose_vector_to_matrix([1.5, -1.0, 2.0, 1.0, -1.5, 1.0]) @ unshift
+    full = ap_lat_views(512, 300.0, isocentre=centre)
     r = MeshDRRRenderer()
-    r.add_object("v", m.mesh)
     targets = {}
     for lv in levels:
-        moved = motion @ poses[lv]
-        pv = patch_views(full, poses[lv][:3, 3], 48, 110.0)
+        r.add_object(lv, ct[lv].mesh)
+        pv = patch_views(full, ct[lv].pose[:3, 3], 128, 80.0)
         r.set_views(pv)
-        targets[lv] = (pv, r.render("v", moved[None])[0])
-    models = {lv: (m.mesh, m.landmarks_local, None) for lv in levels}
+        targets[lv] = (pv, r.render(lv, (motion @ ct[lv].pose)[None])[0])
+    models = {lv: (ct[lv].mesh, ct[lv].landmarks_local, None) for lv in levels}
     with SpineRegistrar(update_config(RegistrationConfig()), models) as reg:
         new, results, _, sec = update_spine(stats, reg, last, targets)
     for lv in levels:
-        truth = VertebraModel(lv, m.mesh, m.landmarks_local, motion @ poses[lv]).landmarks_world()
-        assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5
+        truth = (motion[:3, :3] @ ct[lv].landmarks_world().T).T + motion[:3, 3]
+        assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5, lv
     assert set(sec) == {"registration", "regularisation"}

@@ -21,6 +21,7 @@ Wall time per stage (the X-ray display image is the input and is not timed).
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -45,6 +46,11 @@ class PipelineSetup:
     registrar: object
     translator: object = None
     options: dict = field(default_factory=dict)
+
+
+def default_workers():
+    """Registration worker processes by default: one per CPU (1 to 64)."""
+    return max(1, min(64, os.cpu_count() or 1))
 
 
 def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None, weights_dir=None):

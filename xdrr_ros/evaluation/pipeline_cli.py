@@ -18,6 +18,7 @@ import time
 from .. import cli_args as check
 from ..registration import RegistrationConfig
 from ..similarity import METRICS
+from .pipeline import default_workers
 
 
 def add_arguments(parser):
@@ -28,9 +29,9 @@ def add_arguments(parser):
                         help="evaluation seed (variants 1000 + 100 seed + k)")
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (the box plot is written next to it)")
-    parser.add_argument("--workers", type=check.integer(1, 64), default=1,
-                        help="registration worker processes (default 1: measured, 2 processes with one-thread "
-                             "renderers were slower on 2 cores than one process whose renderer uses both)")
+    parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
+                        help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
+                             "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
     parser.add_argument("--modes", type=check.integer(0, 100), default=10, help="shape modes per level (default 10)")
     parser.add_argument("--detection-sd", type=check.real(0.0, 100.0), default=None,
                         help="SD (mm per axis) of the simulated body-centre detections (default: the spine "

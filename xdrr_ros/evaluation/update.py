@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import cli_args as check
 from ..geometry.projection import VIEW_NAMES
+from .pipeline import default_workers
 
 
 def _motion(rng, mm, deg, centre):
@@ -99,8 +100,8 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
                         help="evaluation seed (variant 1000 + 100 seed)")
     parser.add_argument("--json", type=check.output_file, required=True)
-    parser.add_argument("--workers", type=check.integer(1, 64), default=1,
-                        help="registration worker processes (default 1)")
+    parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
+                        help="registration worker processes (default: the CPUs, here %(default)s)")
     parser.add_argument("--modes", type=check.integer(0, 100), default=10)
     parser.add_argument("--updates", type=check.integer(1, 100), default=1,
                         help="number of successive moved pairs (default 1)")
