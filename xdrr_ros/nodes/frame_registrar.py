@@ -74,11 +74,14 @@ class FrameRegistrar:
             return RegistrationResult.skipped(initial_pose, f"no model for {label}")
         return self._registrar(label).register(label, views, targets, initial_pose, **overrides)
 
-    def register_frame(self, jobs, **overrides):
-        """Every job, in parallel when there are workers; results in the jobs' order."""
+    def register_frame(self, jobs, job_overrides=None, **overrides):
+        """Every job, in parallel when there are workers; results in the jobs' order. ``job_overrides``
+        {label: {field: value}} replace ``overrides`` fields for that job (a warm start's smaller search)."""
+        extra = job_overrides or {}
         if self._pool is None:
-            return {k: self.register_one(k, *job, **overrides) for k, job in jobs.items()}
-        futures = {k: self._pool.submit(self.register_one, k, *job, **overrides) for k, job in jobs.items()}
+            return {k: self.register_one(k, *job, **{**overrides, **extra.get(k, {})}) for k, job in jobs.items()}
+        futures = {k: self._pool.submit(self.register_one, k, *job, **{**overrides, **extra.get(k, {})})
+                   for k, job in jobs.items()}
         return {k: f.result() for k, f in futures.items()}
 
     def close(self):

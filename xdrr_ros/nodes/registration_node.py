@@ -8,7 +8,8 @@ renderer on a GPU, the C rasteriser on CPU) in a background thread, so parameter
 stay responsive; ``workers`` > 1 spreads the vertebrae over threads (CPU backend). While a frame is being
 registered only the newest waiting array is kept (:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`: an
 older waiting one is superseded and counted). A recent usable result (OK / LOW_CONFIDENCE, at most
-``warm_start_max_age`` s older than the new pair) is the start of the next registration (warm start).
+``warm_start_max_age`` s older than the new pair) is the start of the next registration (warm start), with the
+intraoperative update's smaller search (``warm_start_search``).
 
 Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one per vertebra with a valid
 patch pair, cranial -> caudal), ``xdrr/vertebra_poses`` (``geometry_msgs/PoseArray``: the usable fits only,
@@ -50,7 +51,8 @@ MODELS_TOPIC = "xdrr/initial_models"
 OUT_TOPICS = {"registrations": "xdrr/registrations", "poses": "xdrr/vertebra_poses",
               "markers": "xdrr/vertebra_markers", "tf": "/tf"}
 METRICS = ("NCC", "NGI", "NCC_GRAD", "NMI", "SSD")
-CHOICES = {"metric": METRICS, "mode": ("rigid", "scale"), "mesh_source": SOURCES}
+CHOICES = {"metric": METRICS, "mode": ("rigid", "scale"), "mesh_source": SOURCES,
+           "warm_start_search": ("update", "full")}
 USABLE = (0, 1)  # OK, LOW_CONFIDENCE
 
 
@@ -77,6 +79,9 @@ def _declare_parameters(node):
     declare(node, "warm_start", True, "start from the last usable result when it is recent")
     declare(node, "warm_start_max_age", 30.0, "a result older than this (s, by stamp) is not a warm start",
             0.0, 86400.0)
+    declare(node, "warm_start_search", "update", "search of a warm-started vertebra: 'update' (the intraoperative "
+            "update's smaller one, xdrr_ros.spine.update.UPDATE_SEARCH: rigid, +-5 mm / +-4 deg, coarse to fine) "
+            "or 'full' (the parameters' own)", choices=CHOICES["warm_start_search"])
     declare(node, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
     declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
     declare(node, "max_patch_pixels", 1024 * 1024, "most pixels (width x height) of a DRR patch; a larger one "
@@ -233,7 +238,10 @@ class RegistrationNode(ManagedNode):
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
-        results = self._frames.register_frame(jobs, **overrides)
+        from ..spine.update import UPDATE_SEARCH
+
+        small = {lb: UPDATE_SEARCH for lb in warm} if self._p("warm_start_search") == "update" else {}
+        results = self._frames.register_frame(jobs, small, **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)
