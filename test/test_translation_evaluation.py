@@ -45,9 +45,11 @@ def test_position_fidelity_tells_a_faithful_translator_from_a_centre_biased_one(
     offsets = np.random.default_rng(0).uniform(-5, 5, (12, 2))
     truth = [blob(*o) for o in offsets]
     np.testing.assert_allclose(centroid(blob(2.0, -3.0)), [17.5, 12.5], atol=1e-6)
-    gain, err = position_fidelity(truth, truth)
+    gain, err, _ = position_fidelity(truth, truth)
     assert gain == pytest.approx(1.0) and err == pytest.approx(0.0, abs=1e-9)
-    gain, err = position_fidelity([blob(0, 0)] * 12, truth)          # always at the crop centre
+    gain, err, _ = position_fidelity([blob(0, 0)] * 12, truth)          # always at the crop centre
     assert abs(gain) < 1e-6 and err > 2.0
-    gain, _ = position_fidelity([blob(*(0.5 * o)) for o in offsets], truth)  # halfway
+    gain, _, _ = position_fidelity([blob(*(0.5 * o)) for o in offsets], truth)  # halfway
     assert gain == pytest.approx(0.5, abs=0.01)
+    gain, _, (gain_u, gain_v) = position_fidelity([blob(o[0], 0.0) for o in offsets], truth)  # follows u only
+    assert gain_u == pytest.approx(1.0, abs=0.01) and abs(gain_v) < 1e-6 and 0.2 < gain < 0.8

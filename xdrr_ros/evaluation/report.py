@@ -18,7 +18,8 @@ from .. import cli_args as check
 EXPERIMENTS = {
     "table1": (("evaluate", "translator"), ["--variants", "1"], ["--variants", "3"],
                ("pa.heldout.ssim_mean", "pa.heldout.ncc_mean", "lat.heldout.ssim_mean", "lat.heldout.ncc_mean",
-                "pa.heldout.middle_position_gain", "lat.heldout.middle_position_gain", "ms_per_patch",
+                "pa.heldout.middle_position_gain_v", "pa.train.middle_position_gain_v",
+                "lat.heldout.middle_position_gain_v", "ms_per_patch",
                 "ms_per_patch_batched"), "Table I: NCC 0.88-0.97, SSIM 0.70-0.93 per segment"),
     "table2": (("evaluate", "separation"), ["--trials", "3"], ["--trials", "20"],
                ("mean_rms_mm.isolated", "mean_rms_mm.superimposed", "mean_success_rate.superimposed"),

@@ -14,7 +14,8 @@ Measures per channel (superior, middle, inferior), mean +- SD over patches: SSIM
 ``DRR_SCALE_MM`` (so on [0, 1] images, like the paper's). The top-level fields of a split are the middle
 channel's (the one registered). ``middle_leak_share``: the share of the predicted middle channel's sum that
 falls outside the middle vertebra's ground-truth silhouette dilated by 2 px (structure separation).
-``middle_position_gain`` / ``middle_position_error_px`` (:func:`position_fidelity`): does the predicted middle
+``middle_position_gain`` (``_u``, ``_v``: per patch axis) / ``middle_position_error_px``
+(:func:`position_fidelity`): does the predicted middle
 vertebra move with the true one inside the crop (gain 1) or stay where the crop centre is (gain < 1)?
 Timing: ``ms_per_patch`` (batch 1) and ``ms_per_patch_batched`` (all levels of a view at once), median of
 repeated runs on this machine.
@@ -67,15 +68,21 @@ def centroid(image):
     return np.array([(w * u).sum() / total, (w * v).sum() / total])
 
 
+def _slope(p, t):
+    """Least-squares slope of p on t, both about their means (pooled over the columns given)."""
+    pc, tc = (p - p.mean(0)).ravel(), (t - t.mean(0)).ravel()
+    return float(pc @ tc / max(float(tc @ tc), 1e-12))
+
+
 def position_fidelity(pred_middles, truth_middles):
-    """(gain, RMS error px): least-squares slope of the predicted middle channel's centroid on the ground
-    truth's (u and v pooled, both about their means) and the RMS centroid distance. A gain of 1 follows the
-    vertebra; a gain below 1 pulls it towards where the crop puts it (centre bias)."""
+    """(gain, RMS error px, (gain u, gain v)): least-squares slope of the predicted middle channel's centroid
+    on the ground truth's (u and v pooled, and per patch axis; upright crops: v along the vertebra's
+    projected axis) and the RMS centroid distance. A gain of 1 follows the vertebra; a gain below 1 pulls it
+    towards where the crop puts it (centre bias)."""
     p = np.array([centroid(m) for m in pred_middles])
     t = np.array([centroid(m) for m in truth_middles])
-    pc, tc = (p - p.mean(0)).ravel(), (t - t.mean(0)).ravel()
-    gain = float(pc @ tc / max(float(tc @ tc), 1e-12))
-    return gain, float(np.sqrt(((p - t) ** 2).sum(1).mean()))
+    per_axis = (_slope(p[:, :1], t[:, :1]), _slope(p[:, 1:], t[:, 1:]))
+    return _slope(p, t), float(np.sqrt(((p - t) ** 2).sum(1).mean())), per_axis
 
 
 def _summary(scores, leaks, pred_middles, truth_middles):
@@ -87,7 +94,9 @@ def _summary(scores, leaks, pred_middles, truth_middles):
                                  "mse_mean": float(arr[:, 2].mean())}
     out.update(out["channels"]["middle"])
     out["middle_leak_share"] = float(np.mean(leaks))
-    out["middle_position_gain"], out["middle_position_error_px"] = position_fidelity(pred_middles, truth_middles)
+    gain, err, (gain_u, gain_v) = position_fidelity(pred_middles, truth_middles)
+    out.update({"middle_position_gain": gain, "middle_position_error_px": err, "middle_position_gain_u": gain_u,
+                "middle_position_gain_v": gain_v})
     return out
 
 
