@@ -7,7 +7,7 @@ import pytest
 
 from xdrr_ros.anatomy.vertebra import VertebraModel
 from xdrr_ros.drr.synthetic import sphere_mesh
-from xdrr_ros.geometry.patch import vertebra_patch_transform
+from xdrr_ros.geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from xdrr_ros.phantom.geometry import CArmGeometry, carm_view
 from xdrr_ros.translation.appearance import normalise_patch
 from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
@@ -117,9 +117,38 @@ def test_pair_sampler_crops_with_its_alignment(align):
     data = VariantData(0, {"pa": view}, {}, {}, {"T8": model})
     still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0)
     sampler = PairSampler([data], "pa", ["T8"], SIZE, still, align=align)
-    a = sampler._geometry(data, "T8", np.random.default_rng(0))
+    a, px_per_mm = sampler._geometry(data, "T8", np.random.default_rng(0))
     np.testing.assert_allclose(a, vertebra_patch_transform(view, model, SIZE, align=align)[0], atol=1e-12)
+    assert px_per_mm == pytest.approx(SIZE / vertebra_patch_field_mm(model))
     assert np.allclose(a, vertebra_patch_transform(view, model, SIZE)[0]) != align
+
+
+def test_context_shift_moves_the_surroundings_and_not_the_spine():
+    """A dot in the context (ribs, organs) moves by the drawn offset (<= context_shift_mm per patch axis); a dot
+    on the spine (in the full line integral, not in the context) stays on its pixel."""
+    view = _view()
+    models = {"T8": _model("T8", 0.0)}
+    zero = np.zeros((256, 256), np.float32)
+    context_dot = _dot_image(view, [25.0, 0.0, 10.0])
+    spine_dot = _dot_image(view, [0.0, 0.0, 0.0])
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0, endplate_deg=0.0)
+    for bone, context, moves in ((context_dot, context_dot, True), (spine_dot, zero, False)):
+        data = VariantData(0, {"pa": view}, {"pa": zero}, {"pa": bone}, models,
+                           context={"pa": (zero, context)})
+        sampler = PairSampler([data], "pa", ["T8"], SIZE, still, context_shift_mm=6.0)
+        a, px_per_mm = sampler._geometry(data, "T8", np.random.default_rng(0))
+        before = crop_patch(bone, a, SIZE)
+        _, after = sampler._shifted_context(data, a, crop_patch(zero, a, SIZE), before, px_per_mm,
+                                            np.random.default_rng(4))
+        offset = np.random.default_rng(4).uniform(-1.0, 1.0, 2) * 6.0 * px_per_mm
+        if moves:
+            np.testing.assert_allclose(_peak(after) - _peak(before), offset, atol=0.2)
+            assert np.all(np.abs(offset) <= 6.0 * px_per_mm) and np.linalg.norm(offset) > 1.0
+        else:
+            np.testing.assert_allclose(after, before, atol=1e-6)
+    with pytest.raises(ValueError, match="context"):
+        PairSampler([VariantData(0, {"pa": view}, {"pa": zero}, {"pa": zero}, models)], "pa", ["T8"], SIZE,
+                    context_shift_mm=6.0)
 
 
 def test_normalise_patch_conventions():

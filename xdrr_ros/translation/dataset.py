@@ -27,14 +27,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .. import cache_dir
 from ..anatomy.labels import neighbours
 from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
-from ..geometry.patch import vertebra_patch_transform
+from ..geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
 from .patches import crop_patch, endplate_homography, warp_patch
@@ -46,6 +46,7 @@ VALIDATION_SEEDS = (200, 201)
 HELD_OUT_LEVELS = ("T4", "T8", "L1")
 DETECTOR_SIZE = 1024
 DATA_VERSION = "translator-data-2"
+CONTEXT_FILL_HU = 40.0   # soft tissue in place of the vertebrae in the context line integrals
 
 
 def training_seeds(n=len(TRAIN_SEEDS)):
@@ -94,6 +95,7 @@ class VariantData:
     soft: dict           # {view name: (H, W) float16}
     bone: dict
     models: dict         # {level: VertebraModel (world pose)}
+    context: dict = field(default_factory=dict)  # {view name: (soft, bone)} without the vertebrae (context_data)
 
     def line_integral(self, view):
         """The physical line integral (H, W) float32 of ``view`` (soft + bone)."""
@@ -115,15 +117,36 @@ def build_variant_data(seed, size=DETECTOR_SIZE):
     """Simulate one variant (no cache): line integrals of both views, ground-truth models."""
     from ..phantom.geometry import CArmGeometry
     from ..phantom.variants import make_variant
-    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
 
     variant = make_variant(geometry=CArmGeometry().scaled(size), **variant_recipe(seed))
-    hu = variant.hu
+    soft, bone = soft_bone_integrals(variant.hu, variant.affine, variant.views)
+    return VariantData(seed, {n: variant.views[n] for n in VIEW_NAMES}, soft, bone, variant.models)
+
+
+def soft_bone_integrals(hu, affine, views):
+    """({view: soft}, {view: bone}) float16 line integrals of a HU volume (module doc of :mod:`.appearance`)."""
+    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
+
     soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
     bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
-    soft = {n: line_integrals(soft_mu, variant.affine, variant.views[n]).astype(np.float16) for n in VIEW_NAMES}
-    bone = {n: line_integrals(bone_mu, variant.affine, variant.views[n]).astype(np.float16) for n in VIEW_NAMES}
-    return VariantData(seed, {n: variant.views[n] for n in VIEW_NAMES}, soft, bone, variant.models)
+    soft = {n: line_integrals(soft_mu, affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
+    bone = {n: line_integrals(bone_mu, affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
+    return soft, bone
+
+
+def build_context_data(seed, size=DETECTOR_SIZE):
+    """{view: (soft, bone)} of variant ``seed`` with every labelled vertebra replaced by soft tissue
+    (:data:`CONTEXT_FILL_HU`): the context (ribs, organs, soft tissue) that :class:`PairSampler` can shift
+    against the spine (no cache)."""
+    from ..phantom.ct import read_structures
+    from ..phantom.geometry import CArmGeometry
+    from ..phantom.variants import make_variant
+
+    variant = make_variant(geometry=CArmGeometry().scaled(size), **variant_recipe(seed))
+    spine = np.isin(variant.labels, list(read_structures().values()))
+    soft, bone = soft_bone_integrals(np.where(spine, np.float32(CONTEXT_FILL_HU), variant.hu), variant.affine,
+                                     variant.views)
+    return {n: (soft[n], bone[n]) for n in VIEW_NAMES}
 
 
 def _save(path, data):
@@ -165,11 +188,34 @@ def variant_data(seed, size=DETECTOR_SIZE):
     return data
 
 
-def load_variants(seeds, size=DETECTOR_SIZE, progress=True):
-    """[VariantData] for ``seeds`` (built where missing, with a progress bar)."""
+def context_data(seed, size=DETECTOR_SIZE):
+    """:func:`build_context_data` of a seed, from the cache (``<seed>-<size>-context.npz`` beside the
+    variant's) or built (and cached) now."""
+    path = _cache_path(seed, size).with_name(f"{seed}-{size}-context.npz")
+    if path.exists():
+        try:
+            with np.load(path) as z:
+                return {n: (z[f"{n}_soft"], z[f"{n}_bone"]) for n in VIEW_NAMES}
+        except (OSError, ValueError, KeyError):
+            pass
+    context = build_context_data(seed, size)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **{f"{n}_{part}": context[n][i] for n in VIEW_NAMES for i, part in enumerate(("soft", "bone"))})
+    os.replace(tmp, path)
+    return context
+
+
+def load_variants(seeds, size=DETECTOR_SIZE, progress=True, context=False):
+    """[VariantData] for ``seeds`` (built where missing, with a progress bar); ``context``: with their
+    :func:`context_data` too."""
     from tqdm import tqdm
 
-    return [variant_data(s, size) for s in tqdm(list(seeds), desc="phantom variants", disable=not progress)]
+    out = []
+    for s in tqdm(list(seeds), desc="phantom variants", disable=not progress):
+        data = variant_data(s, size)
+        out.append(replace(data, context=context_data(s, size)) if context else data)
+    return out
 
 
 def standard_display(data, view, seed=0):
@@ -187,11 +233,14 @@ class PairSampler:
     in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
-                 appearance=AppearanceRanges(), seed=0, render_threads=None, align=True):
+                 appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
         self.augmentation, self.appearance, self.align = augmentation, appearance, bool(align)
+        self.context_shift_mm = float(context_shift_mm)
+        if self.context_shift_mm > 0 and not all(d.context for d in self.variants):
+            raise ValueError("context_shift_mm needs variants loaded with their context (load_variants(context=True))")
         self.rng = np.random.default_rng(seed)
         self.items = [(k, lv) for k, d in enumerate(self.variants) for lv in levels if lv in d.models]
         if not self.items:
@@ -204,13 +253,24 @@ class PairSampler:
                 self.renderer.add_object(f"{k}/{lv}", m.mesh)
 
     def _geometry(self, data, level, rng):
+        """(crop transform, patch pixels per mm at the VBC) of one augmented crop."""
         aug = self.augmentation
-        a, _ = vertebra_patch_transform(data.views[self.view], data.models[level], self.size,
-                                        shift_mm=rng.uniform(-aug.shift_mm, aug.shift_mm, 3),
-                                        scale=rng.uniform(*aug.scale),
+        shift = rng.uniform(-aug.shift_mm, aug.shift_mm, 3)
+        scale = rng.uniform(*aug.scale)
+        model = data.models[level]
+        a, _ = vertebra_patch_transform(data.views[self.view], model, self.size, shift_mm=shift, scale=scale,
                                         rotation_deg=rng.uniform(-aug.rotation_deg, aug.rotation_deg),
                                         align=self.align)
-        return a
+        return a, self.size / (vertebra_patch_field_mm(model) * scale)
+
+    def _shifted_context(self, data, a, soft, bone, px_per_mm, rng):
+        """(soft, bone) patches whose context (everything but the vertebrae, :func:`context_data`) moved by a
+        random in-plane offset of up to ``context_shift_mm`` per patch axis against the spine."""
+        moved = np.eye(3)
+        moved[:2, 2] = rng.uniform(-1.0, 1.0, 2) * self.context_shift_mm * px_per_mm
+        moved = moved @ a
+        return [patch - crop_patch(ctx, a, self.size) + crop_patch(ctx, moved, self.size)
+                for patch, ctx in zip((soft, bone), data.context[self.view])]
 
     def target(self, k, level, a):
         """(3, size, size) ground-truth DRR patch of variant k's ``level`` in the patch of ``a``."""
@@ -231,12 +291,14 @@ class PairSampler:
         """One (input (1, S, S) normalised, target (3, S, S) mm) pair of variant k's ``level``; ``display``
         (the full standard radiograph) is cropped instead of a randomised formation when given."""
         data = self.variants[k]
-        a = self._geometry(data, level, rng)
+        a, px_per_mm = self._geometry(data, level, rng)
         if display is not None:
             xray = crop_patch(display, a, self.size)
         else:
             soft = crop_patch(data.soft[self.view], a, self.size)
             bone = crop_patch(data.bone[self.view], a, self.size)
+            if self.context_shift_mm > 0:
+                soft, bone = self._shifted_context(data, a, soft, bone, px_per_mm, rng)
             xray = randomised_xray(soft, bone, rng, self.appearance)
         target = self.target(k, level, a)
         if self.augmentation.endplate_deg > 0:

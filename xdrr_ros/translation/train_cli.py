@@ -34,6 +34,10 @@ def add_arguments(parser):
     parser.add_argument("--threads", type=check.integer(0, 256), default=0, help="torch threads (default: all cores)")
     parser.add_argument("--shift-mm", type=check.real(0.0, 12.0), default=5.0,
                         help="crop-centre shift augmentation, +- mm (default 5, the paper's)")
+    parser.add_argument("--context-shift-mm", type=check.real(0.0, 20.0), default=0.0,
+                        help="move everything but the vertebrae (ribs, organs, soft tissue) by up to +- this "
+                             "many mm per patch axis against the spine in training inputs, so that a level "
+                             "cannot be placed by its surroundings (default 0: off)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
@@ -80,14 +84,14 @@ def run(args):
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
     seeds = ds.training_seeds(args.train_variants)
     progress = not args.no_progress
-    train_data = ds.load_variants(seeds, progress=progress)
+    train_data = ds.load_variants(seeds, progress=progress, context=args.context_shift_mm > 0)
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
     augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm)
     align = args.crop_alignment == "vertebra"
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
-                             render_threads=args.threads or None, align=align)
+                             render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
     run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
@@ -102,6 +106,7 @@ def run(args):
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
+                "context_shift_mm": args.context_shift_mm,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
