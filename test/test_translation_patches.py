@@ -151,6 +151,17 @@ def test_context_shift_moves_the_surroundings_and_not_the_spine():
                     context_shift_mm=6.0)
 
 
+def test_spine_mask_takes_the_cortical_rim_outside_the_labels():
+    from xdrr_ros.translation.dataset import spine_mask
+
+    labels = np.zeros((11, 11, 11), np.uint8)
+    labels[5, 5, 5], labels[1, 1, 1] = 36, 7                      # a vertebra voxel; another structure's
+    mask = spine_mask(labels, [36])
+    assert mask[5, 5, 5] and mask[3, 5, 5] and mask[5, 7, 5] and mask[4, 4, 5]   # 2 voxels across the slices
+    assert mask[5, 5, 4] and mask[5, 5, 6] and not mask[5, 5, 3]                 # 1 along them
+    assert not mask[2, 5, 5] and not mask[1, 1, 1]
+
+
 def test_normalise_patch_conventions():
     rng = np.random.default_rng(1)
     img = rng.uniform(0.2, 0.8, (32, 32)).astype(np.float32)

@@ -135,18 +135,29 @@ def soft_bone_integrals(hu, affine, views):
 
 
 def build_context_data(seed, size=DETECTOR_SIZE):
-    """{view: (soft, bone)} of variant ``seed`` with every labelled vertebra replaced by soft tissue
-    (:data:`CONTEXT_FILL_HU`): the context (ribs, organs, soft tissue) that :class:`PairSampler` can shift
-    against the spine (no cache)."""
+    """{view: (soft, bone)} of variant ``seed`` with every labelled vertebra (:func:`spine_mask`; its voxels
+    above :data:`CONTEXT_FILL_HU`) replaced by soft tissue of that HU: the context (ribs, organs, soft tissue)
+    that :class:`PairSampler` can shift against the spine (no cache)."""
     from ..phantom.ct import read_structures
     from ..phantom.geometry import CArmGeometry
     from ..phantom.variants import make_variant
 
     variant = make_variant(geometry=CArmGeometry().scaled(size), **variant_recipe(seed))
-    spine = np.isin(variant.labels, list(read_structures().values()))
-    soft, bone = soft_bone_integrals(np.where(spine, np.float32(CONTEXT_FILL_HU), variant.hu), variant.affine,
-                                     variant.views)
+    spine = spine_mask(variant.labels, list(read_structures().values()))
+    filled = np.where(spine & (variant.hu > CONTEXT_FILL_HU), np.float32(CONTEXT_FILL_HU), variant.hu)
+    soft, bone = soft_bone_integrals(filled, variant.affine, variant.views)
     return {n: (soft[n], bone[n]) for n in VIEW_NAMES}
+
+
+def spine_mask(labels, vertebra_ids):
+    """Voxels of the labelled vertebrae dilated by 2 voxels across the slices (axes 0, 1) and 1 along them:
+    TotalSegmentator's masks leave the cortical rim outside (about a fifth of a vertebra's bone voxels)."""
+    from scipy import ndimage
+
+    mask = ndimage.binary_dilation(np.isin(labels, vertebra_ids))
+    in_plane = np.zeros((3, 3, 3), bool)
+    in_plane[:, 1, 1] = in_plane[1, :, 1] = True
+    return ndimage.binary_dilation(mask, structure=in_plane)
 
 
 def _save(path, data):
