@@ -12,7 +12,9 @@ The default case is a seeded scoliotic variant of the real CT (phantom) with its
    translator's training are printed and marked with *);
 4. rigid CMA-ES registration of every complete vertebra (T1-L2) with NCC, both views (paper Eq. 4);
 5. landmark RMS before / after, status, confidence and time per vertebra; pictures and JSON in ``--out``.
-The spine model, the ROS nodes and the MCAP recording of the session come with their issues.
+Per vertebra and rigid on purpose (paper Table III's setting on one case); the whole method (initialisation,
+non-rigid registration, spine-model regularisation, clinical angles) is ``xdrr evaluate pipeline``, and the
+main job through the ROS nodes with its MCAP recording is ``xdrr session``.
 """
 from __future__ import annotations
 
