@@ -10,17 +10,20 @@
 the CPUs with threads). With ``workers`` > 1 each worker process (spawned, so no GL context or torch thread
 pool is inherited) holds its own registrar with a one-thread renderer and takes whole vertebrae: the CMA-ES
 loop and the metric, serial Python in one process, then run side by side too. The models are sent to each
-worker once, at start; workers run one BLAS / OpenMP thread each.
+worker once, at start, and the constructor returns when every worker holds them (a worker still adding its
+models would take a core from whatever runs next); workers run one BLAS / OpenMP thread each.
 """
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 
 from .registrar import VertebraRegistrar
 
 _WORKER = {}
+WORKER_START_TIMEOUT_S = 300.0
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -33,8 +36,9 @@ def _make_registrar(config, models, threads=None):
     return reg
 
 
-def _init_worker(config, models):
+def _init_worker(config, models, started):
     _WORKER["registrar"] = _make_registrar(config, models, threads=1)
+    started.wait(WORKER_START_TIMEOUT_S)
 
 
 def _register_task(task):
@@ -55,9 +59,19 @@ class SpineRegistrar:
             saved = {k: os.environ.get(k) for k in _THREAD_VARS}
             os.environ.update({k: "1" for k in _THREAD_VARS})  # one BLAS / OpenMP thread per worker
             try:
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                                 initializer=_init_worker, initargs=(config, models))
-                list(self._pool.map(_noop, range(self.workers)))  # start the workers now, not in the first call
+                context = multiprocessing.get_context("spawn")
+                started = context.Barrier(self.workers + 1)   # every worker has its models, not just one
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker,
+                                                 initargs=(config, models, started))
+                pending = [self._pool.submit(_noop, k) for k in range(self.workers)]  # start them all now
+                try:
+                    started.wait(WORKER_START_TIMEOUT_S)
+                except threading.BrokenBarrierError as exc:
+                    self._pool.shutdown(cancel_futures=True)
+                    raise RuntimeError(f"registration workers did not start within {WORKER_START_TIMEOUT_S:.0f} s"
+                                       ) from exc
+                for f in pending:
+                    f.result()
             finally:
                 for k, v in saved.items():
                     if v is None:
