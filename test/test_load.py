@@ -91,9 +91,9 @@ def pipeline(rclpy_context, tiny_weights, monkeypatch):  # noqa: F811 - the impo
     gates = {"translation": Gate(), "registration": Gate()}
 
     class GatedFrameRegistrar(FrameRegistrar):
-        def register_frame(self, jobs, **overrides):
+        def register_frame(self, jobs, job_overrides=None, **overrides):
             gates["registration"].hold()
-            return super().register_frame(jobs, **overrides)
+            return super().register_frame(jobs, job_overrides, **overrides)
 
     monkeypatch.setattr(registration_module.FrameRegistrarFactory, "make",
                         staticmethod(lambda config, workers: GatedFrameRegistrar(config, workers)))
