@@ -37,10 +37,10 @@ SHIFT_MM = 10.0
 
 def _crop_targets(condition, translator, oracle, displays, views, model, truth):
     """(patch views, targets (2, S, S)) of ``condition`` for the translator's crop about ``model``."""
-    from .pipeline import _translated_targets
+    from .pipeline import translated_targets
 
     if condition == "translated":
-        return _translated_targets(translator, displays, views, {model.label: model})[model.label]
+        return translated_targets(translator, displays, views, {model.label: model})[model.label]
     size = translator.size
     pviews = [views[n].with_patch_transform(translator.crop_transform(views[n], model), size, size)
               for n in VIEW_NAMES]

@@ -77,7 +77,7 @@ def build_setup(registration_config, n_modes=10, workers=1, targets="translator"
                          {"n_modes": n_modes, "workers": workers, "targets": targets})
 
 
-def _oracle_targets(truth, views, initial, size):
+def oracle_targets(truth, views, initial, size):
     """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in image-aligned vertebra
     crops about the initial models (a registration target needs no particular crop orientation)."""
     from ..drr.renderer import MeshDRRRenderer
@@ -95,12 +95,20 @@ def _oracle_targets(truth, views, initial, size):
     return out
 
 
-def _translated_targets(translator, displays, views, initial):
+def translated_targets(translator, displays, views, initial):
     """{level: (patch views, middle channels (V, S, S))} from the translator."""
     size = translator.size
     tr = {n: translator.translate(displays[n], n, views[n], initial) for n in VIEW_NAMES}
     return {lv: ([views[n].with_patch_transform(tr[n][lv].a, size, size) for n in VIEW_NAMES],
                  np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in initial}
+
+
+def registration_targets(setup, truth, views, displays, models):
+    """{level: (patch views, targets)} about ``models``: the translator's middle channels of ``displays``, or
+    the ground-truth DRRs of ``truth`` when the setup has no translator (oracle targets)."""
+    if setup.translator is None:
+        return oracle_targets(truth, views, models, 128)
+    return translated_targets(setup.translator, displays, views, models)
 
 
 def _registered_models(setup, initial, results):
@@ -130,10 +138,7 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
                              sigma_mm=detection_sd_mm)
     sec["initialisation"] = time.perf_counter() - t
     t = time.perf_counter()
-    if setup.translator is None:
-        targets = _oracle_targets(truth, views, initial, 128)
-    else:
-        targets = _translated_targets(setup.translator, displays, views, initial)
+    targets = registration_targets(setup, truth, views, displays, initial)
     sec["translation"] = time.perf_counter() - t
     t = time.perf_counter()
     tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]

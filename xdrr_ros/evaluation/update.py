@@ -75,17 +75,14 @@ def update_once(setup, last, data, displays, seed, workers):
     -> (final models, results, regularisation, seconds per stage, seconds to prepare the warm registrar)."""
     from ..registration.spine_registrar import SpineRegistrar
     from ..spine.update import update_config, update_spine, warm_models
-    from .pipeline import _oracle_targets, _translated_targets
+    from .pipeline import registration_targets
 
     t = time.perf_counter()
     registrar = SpineRegistrar(update_config(setup.registrar.config), warm_models(last, setup.shape_models), workers)
     prepare_s = time.perf_counter() - t
     try:
         t = time.perf_counter()
-        if setup.translator is None:
-            targets = _oracle_targets(data.models, data.views, last, 128)
-        else:
-            targets = _translated_targets(setup.translator, displays, data.views, last)
+        targets = registration_targets(setup, data.models, data.views, displays, last)
         translation_s = time.perf_counter() - t
         models, results, reg, sec = update_spine(setup.stats, registrar, last, targets, seed)
     finally:
@@ -127,15 +124,16 @@ def run(args):
     seed = evaluation_seeds(args.seed, 1)[0]
     setup = build_setup(RegistrationConfig(mode="nonrigid", restarts=0), args.modes, args.workers, args.targets,
                         weights_dir=args.weights_dir)
-    truth, views, displays = load_case(seed, args.targets == "translator")
+    with_xray = args.targets == "translator"
+    truth, views, displays = load_case(seed, with_xray)
     truth = {lv: truth[lv] for lv in setup.templates}
     stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
     setup.registrar.close()
     last, rows = stages["final"], []
     first = landmark_stats(_errors(last, truth))
     for k in range(args.updates):
-        data = moved_variant_data(seed, k + 1, with_xray=args.targets == "translator")
-        displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if data.soft else None
+        data = moved_variant_data(seed, k + 1, with_xray=with_xray)
+        displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if with_xray else None
         new, results, reg, sec, prepare_s = update_once(setup, last, data, displays, seed + k + 1, args.workers)
         new_truth = {lv: data.models[lv] for lv in last}
         rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),

@@ -77,11 +77,10 @@ class FrameRegistrar:
     def register_frame(self, jobs, job_overrides=None, **overrides):
         """Every job, in parallel when there are workers; results in the jobs' order. ``job_overrides``
         {label: {field: value}} replace ``overrides`` fields for that job (a warm start's smaller search)."""
-        extra = job_overrides or {}
+        per_job = {k: {**overrides, **(job_overrides or {}).get(k, {})} for k in jobs}
         if self._pool is None:
-            return {k: self.register_one(k, *job, **{**overrides, **extra.get(k, {})}) for k, job in jobs.items()}
-        futures = {k: self._pool.submit(self.register_one, k, *job, **{**overrides, **extra.get(k, {})})
-                   for k, job in jobs.items()}
+            return {k: self.register_one(k, *job, **per_job[k]) for k, job in jobs.items()}
+        futures = {k: self._pool.submit(self.register_one, k, *job, **per_job[k]) for k, job in jobs.items()}
         return {k: f.result() for k, f in futures.items()}
 
     def close(self):
