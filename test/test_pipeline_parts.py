@@ -36,6 +36,19 @@ def test_spine_registrar_gives_the_same_results_in_workers():
         assert a[lv].evaluations == b[lv].evaluations
 
 
+def test_spine_registrar_workers_that_cannot_start_fail_the_constructor_at_once():
+    import time
+
+    from xdrr_ros.anatomy.vertebra import TwoLayerMesh
+
+    m = synthetic_vertebra()
+    broken = TwoLayerMesh(np.full_like(m.mesh.outer, np.nan), m.mesh.inner, m.mesh.faces)   # rejected by the renderer
+    t = time.perf_counter()
+    with pytest.raises(RuntimeError, match="did not start"):
+        SpineRegistrar(RegistrationConfig(), {"T1": (broken, m.landmarks_local, None)}, workers=2)
+    assert time.perf_counter() - t < 60.0        # not the 300 s start timeout
+
+
 def test_landmark_stats_known_answer():
     s = landmark_stats([1.0, 2.0, 3.0, 0.0])
     assert s["landmark_mean_mm"] == pytest.approx(1.5) and s["share_below_1_5mm"] == pytest.approx(0.5)
@@ -120,3 +133,45 @@ def test_update_spine_follows_a_small_motion():
         truth = (motion[:3, :3] @ ct[lv].landmarks_world().T).T + motion[:3, 3]
         assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5, lv
     assert set(sec) == {"registration", "regularisation"}
+
+
+def test_registration_targets_crop_about_the_models_translated_or_oracle():
+    """Oracle targets: the true mesh's DRR in crops centred on the models; translated targets: the
+    translator's middle channel in its own crops (the same transform the registration's patch views use)."""
+    from types import SimpleNamespace
+
+    from xdrr_ros.evaluation.pipeline import registration_targets
+    from xdrr_ros.phantom.models import ct_vertebra_models
+    from xdrr_ros.translation.translator import Translator
+
+    ct = ct_vertebra_models()
+    truth = {lv: ct[lv] for lv in ("T7", "T8")}
+    centre = np.mean([m.pose[:3, 3] for m in truth.values()], axis=0)
+    views = dict(zip(("pa", "lat"), ap_lat_views(512, 300.0, isocentre=centre)))
+    oracle = registration_targets(SimpleNamespace(translator=None), truth, views, None, truth)
+    for lv, (pviews, images) in oracle.items():
+        for pv, image in zip(pviews, images):
+            np.testing.assert_allclose(pv.project(truth[lv].pose[:3, 3]), [63.5, 63.5], atol=1e-6)
+            r = MeshDRRRenderer([pv])
+            r.add_object(lv, truth[lv].mesh)
+            np.testing.assert_allclose(image, r.render(lv, truth[lv].pose[None])[0, 0], atol=1e-5)
+    translator = Translator()
+    displays = {n: np.random.default_rng(3).uniform(0.0, 1.0, (512, 512)).astype(np.float32) for n in views}
+    translated = registration_targets(SimpleNamespace(translator=translator), truth, views, displays, truth)
+    for lv, (pviews, images) in translated.items():
+        for k, n in enumerate(views):
+            a = translator.crop_transform(views[n], truth[lv])
+            np.testing.assert_allclose(pviews[k].p, views[n].with_patch_transform(a, 128, 128).p)
+            want = translator.translate(displays[n], n, views[n], {lv: truth[lv]})[lv].image[1]
+            np.testing.assert_allclose(images[k], want, atol=1e-3)   # batched vs one patch: float order
+
+
+def test_weight_calibration_bins_by_confidence():
+    from xdrr_ros.evaluation.weight_calibration import binned_rms
+
+    samples = [(0.60, 3.0), (0.65, 4.0), (0.99, 1.0), (1.0, 1.0), (0.85, 2.0)]
+    rows = binned_rms(samples, edges=(0.0, 0.7, 0.9, 1.0))
+    assert rows[0] == pytest.approx((0.625, 2, np.sqrt((9.0 + 16.0) / 2)))
+    assert rows[1] == pytest.approx((0.85, 1, 2.0))
+    assert rows[2] == pytest.approx((0.995, 2, 1.0))          # confidence 1.0 falls in the last bin
+    assert len(binned_rms(samples, edges=(0.0, 0.5, 0.7, 1.0))) == 2   # empty bins give no row

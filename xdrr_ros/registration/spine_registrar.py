@@ -37,7 +37,11 @@ def _make_registrar(config, models, threads=None):
 
 
 def _init_worker(config, models, started):
-    _WORKER["registrar"] = _make_registrar(config, models, threads=1)
+    try:
+        _WORKER["registrar"] = _make_registrar(config, models, threads=1)
+    except BaseException:
+        started.abort()     # the constructor fails now instead of waiting out the timeout
+        raise
     started.wait(WORKER_START_TIMEOUT_S)
 
 
@@ -68,8 +72,8 @@ class SpineRegistrar:
                     started.wait(WORKER_START_TIMEOUT_S)
                 except threading.BrokenBarrierError as exc:
                     self._pool.shutdown(cancel_futures=True)
-                    raise RuntimeError(f"registration workers did not start within {WORKER_START_TIMEOUT_S:.0f} s"
-                                       ) from exc
+                    raise RuntimeError("registration workers did not start (a worker could not add its models, or "
+                                       f"took over {WORKER_START_TIMEOUT_S:.0f} s)") from exc
                 for f in pending:
                     f.result()
             finally:
