@@ -54,3 +54,13 @@ def test_training_seeds_come_from_the_reserved_pool():
     assert not evaluated & set(ds.TRAIN_SEED_POOL)
     with pytest.raises(ValueError):
         ds.training_seeds(101)
+
+
+def test_case_seeds_are_evaluation_or_validation_variants():
+    from xdrr_ros.translation import dataset as ds
+
+    assert ds.case_seeds(1, 2) == ds.evaluation_seeds(1, 2) == (1100, 1101)
+    assert ds.case_seeds(1, 2, validation=True) == ds.VALIDATION_SEEDS == (200, 201)
+    assert ds.case_seeds(5, 1, validation=True) == (200,)                    # the seed does not pick them
+    with pytest.raises(ValueError):
+        ds.case_seeds(0, 3, validation=True)

@@ -186,3 +186,16 @@ def input_path(kind: str = "any"):
         return text
     parse.__name__ = "input_path"
     return parse
+
+
+def add_validation_flag(parser):
+    """``--validation``: run an experiment on the translator's validation variants (model selection)."""
+    parser.add_argument("--validation", action="store_true",
+                        help="the translator's validation variants (seeds 200-201: model selection, never trained "
+                             "or evaluated on) instead of the evaluation variants of --seed; --variants at most 2")
+
+
+def check_validation_variants(args, available):
+    """Refuse ``--validation`` with more ``--variants`` than the ``available`` validation variants."""
+    if args.validation and args.variants > available:
+        raise UsageError(f"--validation has {available} variants; --variants {args.variants} asks for more")

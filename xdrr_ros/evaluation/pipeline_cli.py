@@ -29,6 +29,7 @@ def add_arguments(parser):
                         help="evaluation seed (variants 1000 + 100 seed + k)")
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (the box plot is written next to it)")
+    check.add_validation_flag(parser)
     parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
                         help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
                              "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
@@ -62,8 +63,11 @@ def _print_summary(doc):
 
 def run(args):
     """Entry point of ``xdrr evaluate pipeline``."""
+    from ..translation.dataset import VALIDATION_SEEDS
+
+    check.check_validation_variants(args, len(VALIDATION_SEEDS))
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
-    from ..translation.dataset import evaluation_seeds
+    from ..translation.dataset import case_seeds
     from .pipeline import build_setup, evaluate_variant, summarise
     from .plots import plot_pose_errors
 
@@ -74,15 +78,15 @@ def run(args):
     setup_s = time.perf_counter() - t0
     print(f"setup {setup_s:.1f} s ({len(setup.templates)} levels, {args.modes} modes, {args.workers} worker(s), "
           f"targets {args.targets})")
-    variants = []
+    seeds, variants = case_seeds(args.seed, args.variants, args.validation), []
     try:
-        for s in evaluation_seeds(args.seed, args.variants):
+        for s in seeds:
             variants.append(evaluate_variant(setup, s, sd))
             v = variants[-1]
             print(f"variant {s}: {v['seconds']['total']:.1f} s, corrected {v['corrected']}")
     finally:
         setup.registrar.close()
-    doc = {"seed": args.seed, "variant_seeds": list(evaluation_seeds(args.seed, args.variants)),
+    doc = {"seed": args.seed, "variant_seeds": list(seeds),
            "levels": list(setup.templates), "targets": args.targets, "detection_sd_mm": sd,
            "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "restarts": args.restarts,
            "setup_seconds": setup_s,

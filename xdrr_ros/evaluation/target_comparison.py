@@ -54,7 +54,7 @@ def _targets(translator, displays, views, model, uncertainty):
 
 
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
-                          targets=TARGETS, progress=print):
+                          targets=TARGETS, progress=print, validation=False):
     """The Table III document (see module doc)."""
     from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
@@ -64,7 +64,7 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
 
     translator = Translator()
     levels = list(levels or ds.HELD_OUT_LEVELS)
-    data = ds.load_variants(ds.evaluation_seeds(seed, variants))
+    data = ds.load_variants(ds.case_seeds(seed, variants, validation))
     starts = random_starts(trials, seed)
     registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
     per_trial = []
@@ -160,17 +160,22 @@ def add_arguments(parser):
                         help="comma-separated targets (xray, translated)")
     parser.add_argument("--uncertainty", type=check.integer(0, 64), default=0,
                         help="dropout passes for uncertainty weights on the translated target (default 0: none)")
+    check.add_validation_flag(parser)
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (a box plot is written beside it)")
 
 
 def run(args):
+    from ..translation.dataset import VALIDATION_SEEDS
+
+    check.check_validation_variants(args, len(VALIDATION_SEEDS))
     metrics = [m.strip().upper() for m in args.metrics.split(",") if m.strip()]
     targets = [t.strip() for t in args.targets.split(",") if t.strip()]
     levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] or None
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
-    doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty, targets)
+    doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty, targets,
+                                validation=args.validation)
     out.write_text(json.dumps(doc, indent=1))
     box_plot(doc, out.with_suffix(".boxplot.png"))
     print(json.dumps({"mean_rms_mm": doc["mean_rms_mm"], "success_rate": doc["success_rate"],

@@ -115,14 +115,15 @@ def time_translator(translator, view, inputs, repeats=20):
     return 1e3 * float(np.median(singles)), 1e3 * float(np.median(batched))
 
 
-def run_translator_quality(variants=3, seed=0, progress=print, picture=None, views=("pa", "lat"), weights_dir=None):
+def run_translator_quality(variants=3, seed=0, progress=print, picture=None, views=("pa", "lat"), weights_dir=None,
+                           validation=False):
     """The Table I document (see module doc); ``picture``: path of the Fig. 7/8-style picture."""
     from ..translation import dataset as ds
     from ..translation.training import DRR_SCALE_MM
     from ..translation.translator import Translator
 
     translator = Translator(views=tuple(views), weights_dir=weights_dir)
-    data = ds.load_variants(ds.evaluation_seeds(seed, variants))
+    data = ds.load_variants(ds.case_seeds(seed, variants, validation))
     levels = list(data[0].models)
     doc = {"experiment": "paper Table I: GT vs translated DRR patches", "seeds": [d.seed for d in data],
            "held_out_levels": list(ds.HELD_OUT_LEVELS), "ssim": "skimage structural_similarity, Gaussian "
@@ -180,16 +181,20 @@ def add_arguments(parser):
                         help="comma-separated views to evaluate (default pa,lat)")
     parser.add_argument("--weights-dir", type=check.input_path("dir"),
                         help="translator weights folder (default: the shipped weights)")
+    check.add_validation_flag(parser)
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (a picture is written beside it)")
 
 
 def run(args):
+    from ..translation.dataset import VALIDATION_SEEDS
+
+    check.check_validation_variants(args, len(VALIDATION_SEEDS))
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     views = [v.strip() for v in args.views.split(",") if v.strip()]
     doc = run_translator_quality(args.variants, args.seed, picture=out.with_suffix(".examples.png"), views=views,
-                                 weights_dir=args.weights_dir)
+                                 weights_dir=args.weights_dir, validation=args.validation)
     out.write_text(json.dumps(doc, indent=1))
     print(f"wrote {out} and {out.with_suffix('.examples.png')}")
     return 0

@@ -16,10 +16,9 @@ from .regularisation import confidence_weight, regularise
 
 # rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart; population 8, coarse to fine: the
 # coarse mesh on patches averaged 2 x 2 (stopped at 4 x the tolerances), then at full resolution (stopped at
-# CMA SDs of 0.1 mm / 0.2 deg). On the oracle targets of `xdrr evaluate update --seed 1` (2 workers,
-# 2026-12-15): 265 instead of 400 evaluations per vertebra, registration 1.8 instead of 2.8 s, landmarks
-# 0.68 mm after the update either way. Stopping at 0.2 mm / 0.4 deg on the averaged patches alone took 1.5 s
-# but left 0.4-0.6 mm on exact targets (test_update_spine_follows_a_small_motion), against 0.05-0.1 mm.
+# CMA SDs of 0.1 mm / 0.2 deg). Chosen on the oracle update of `xdrr evaluate update --seed 1` (fewer
+# evaluations, the same landmarks) and test_update_spine_follows_a_small_motion (a single stage on averaged
+# patches was faster but less precise on exact targets).
 UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
                      sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=0, popsize=8,
                      tol_translation_mm=0.1, tol_rotation_deg=0.2, stages=(("coarse", 2), ("coarse", 1)))

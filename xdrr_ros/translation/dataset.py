@@ -77,6 +77,16 @@ def evaluation_seeds(seed, n):
     return tuple(1000 + 100 * int(seed) + k for k in range(int(n)))
 
 
+def case_seeds(seed, n, validation=False):
+    """Seeds of ``n`` cases of an experiment: :func:`evaluation_seeds`, or with ``validation`` the first ``n``
+    :data:`VALIDATION_SEEDS` (model selection: never evaluated on, never trained on)."""
+    if not validation:
+        return evaluation_seeds(seed, n)
+    if not 1 <= n <= len(VALIDATION_SEEDS):
+        raise ValueError(f"between 1 and {len(VALIDATION_SEEDS)} validation variants, got {n}")
+    return VALIDATION_SEEDS[:n]
+
+
 def variant_recipe(seed):
     """Keyword arguments of :func:`xdrr_ros.phantom.variants.make_variant` for a dataset seed."""
     rng = np.random.default_rng([seed, 31])
