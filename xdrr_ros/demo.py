@@ -86,18 +86,20 @@ def _write_outputs(out, summary, fitted_models, initial_models, xrays, views, mo
 
 
 def _translate(translator, xrays, views, initial_models, seed):
-    """{view: {level: TranslatedPatch}} and a line saying what the translator is and what it never saw."""
+    """{level: (patch views, middle channels (V, S, S))} and a line saying what the translator is and what it
+    never saw."""
+    from .evaluation.pipeline import translated_targets
     from .geometry.projection import VIEW_NAMES
 
-    translated = {n: translator.translate(xrays[n].display, n, views[n], initial_models) for n in VIEW_NAMES}
+    targets = translated_targets(translator, {n: xrays[n].display for n in VIEW_NAMES}, views, initial_models)
     meta = translator.metadata[VIEW_NAMES[0]]
     line = (f"translator: shipped weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches; levels held out "
             f"of its training: {', '.join(meta['held_out_levels'])} (marked *); this case (seed {seed}) is not "
             f"a training variant (training seeds {meta['train_seeds'][0]}-{meta['train_seeds'][-1]})")
-    return translated, line
+    return targets, line
 
 
-def _register_all(case, levels, initial_models, translated, translator, seed):
+def _register_all(levels, initial_models, truth_models, translated, translator, seed):
     """Rigid NCC registration of every level onto the translated middle channels -> (rows, fitted, montage)."""
     from .anatomy.vertebra import VertebraModel
     from .geometry.projection import VIEW_NAMES
@@ -106,13 +108,11 @@ def _register_all(case, levels, initial_models, translated, translator, seed):
     held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
     registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
     rows, fitted_models, montage = [], {}, ([], [], [])
-    size = translator.size
     for lv in levels:
-        gt = case.models[lv]
+        gt = truth_models[lv]
         model = initial_models[lv]          # the level's mean shape, never the patient's own mesh
         registrar.add_model(lv, model.mesh, model.landmarks_local)
-        pviews = [case.views[n].with_patch_transform(translated[n][lv].a, size, size) for n in VIEW_NAMES]
-        targets = np.stack([translated[n][lv].image[1] for n in VIEW_NAMES])  # middle channel
+        pviews, targets = translated[lv]            # the middle channels in the translator's patch views
         initial_pose = initial_models[lv].pose
         res = registrar.register(lv, pviews, targets, initial_pose)
         truth = gt.landmarks_world()
@@ -175,7 +175,7 @@ def run(args):
     print(line)
 
     t0 = time.perf_counter()
-    rows, fitted_models, montage = _register_all(case, levels, initial_models, translated, translator, args.seed)
+    rows, fitted_models, montage = _register_all(levels, initial_models, case.models, translated, translator, args.seed)
     timings["registration_total_s"] = time.perf_counter() - t0
 
     summary = _summary(case.params, levels, rows, timings, translator.metadata[VIEW_NAMES[0]]["held_out_levels"])
