@@ -64,3 +64,21 @@ def test_case_seeds_are_evaluation_or_validation_variants():
     assert ds.case_seeds(5, 1, validation=True) == (200,)                    # the seed does not pick them
     with pytest.raises(ValueError):
         ds.case_seeds(0, 3, validation=True)
+
+
+def test_context_data_is_built_once_then_read_from_the_cache(tmp_path, monkeypatch):
+    from xdrr_ros.translation import dataset as ds
+
+    monkeypatch.setenv("XDRR_CACHE", str(tmp_path))
+    rng = np.random.default_rng(3)
+    made = {n: (rng.random((8, 8)).astype(np.float16), rng.random((8, 8)).astype(np.float16)) for n in ("pa", "lat")}
+    calls = []
+    monkeypatch.setattr(ds, "build_context_data", lambda seed, size: calls.append((seed, size)) or made)
+    first = ds.context_data(7, 8)
+    second = ds.context_data(7, 8)
+    assert calls == [(7, 8)]                                   # the second call read the file
+    assert sorted(tmp_path.rglob("*.npz"))[0].name == "7-8-context.npz"
+    for n in ("pa", "lat"):
+        for a, b, c in zip(first[n], second[n], made[n]):
+            np.testing.assert_array_equal(a, c)
+            np.testing.assert_array_equal(b, c)

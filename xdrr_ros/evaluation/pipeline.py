@@ -183,27 +183,29 @@ def clinical_errors(models, truth_measures):
             "lordosis_l1_l2": abs(m.lordosis - truth_measures.lordosis), "measures": m.to_dict()}
 
 
-def load_case(seed, with_xray=True):
-    """(truth models, views, displays or None) of evaluation variant ``seed`` (cached line integrals and the
-    standard radiographs; ``with_xray=False``: ground truth only, no volume, for oracle targets)."""
+def load_case(seed, levels, with_xray=True):
+    """(truth models of ``levels``, views, displays or None) of evaluation variant ``seed`` (cached line
+    integrals and the standard radiographs; ``with_xray=False``: ground truth only, no volume, for oracle
+    targets)."""
     from ..translation.dataset import DETECTOR_SIZE, standard_display, variant_data, variant_recipe
 
     if with_xray:
         data = variant_data(seed)
-        return data.models, data.views, {n: standard_display(data, n) for n in VIEW_NAMES}
-    from ..phantom.geometry import CArmGeometry
-    from ..phantom.variants import make_variant
+        models, views, displays = data.models, data.views, {n: standard_display(data, n) for n in VIEW_NAMES}
+    else:
+        from ..phantom.geometry import CArmGeometry
+        from ..phantom.variants import make_variant
 
-    v = make_variant(geometry=CArmGeometry().scaled(DETECTOR_SIZE), warp=False, **variant_recipe(seed))
-    return v.models, v.views, None
+        v = make_variant(geometry=CArmGeometry().scaled(DETECTOR_SIZE), warp=False, **variant_recipe(seed))
+        models, views, displays = v.models, v.views, None
+    return {lv: models[lv] for lv in levels}, views, displays
 
 
 def evaluate_variant(setup, seed, detection_sd_mm):
     """One variant: pipeline + errors -> dict (per level rows, clinical errors, seconds)."""
     from ..spine import clinical_measures
 
-    truth, views, displays = load_case(seed, setup.translator is not None)
-    truth = {lv: truth[lv] for lv in setup.templates}
+    truth, views, displays = load_case(seed, setup.templates, setup.translator is not None)
     stages, results, reg, sec = run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm)
     truth_measures = clinical_measures({lv: m.pose for lv, m in truth.items()})
     rows = []

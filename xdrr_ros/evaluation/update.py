@@ -125,8 +125,7 @@ def run(args):
     setup = build_setup(RegistrationConfig(mode="nonrigid", restarts=0), args.modes, args.workers, args.targets,
                         weights_dir=args.weights_dir)
     with_xray = args.targets == "translator"
-    truth, views, displays = load_case(seed, with_xray)
-    truth = {lv: truth[lv] for lv in setup.templates}
+    truth, views, displays = load_case(seed, setup.templates, with_xray)
     stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
     setup.registrar.close()
     last, rows = stages["final"], []

@@ -28,8 +28,7 @@ def registered_errors(targets, seeds=None, n_modes=10):
     out = []
     try:
         for seed in VALIDATION_SEEDS if seeds is None else seeds:
-            truth, views, displays = load_case(seed, with_xray=targets == "translator")
-            truth = {lv: truth[lv] for lv in setup.templates}
+            truth, views, displays = load_case(seed, setup.templates, with_xray=targets == "translator")
             stages, results, _, _ = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
             for lv, res in results.items():
                 d = stages["registered"][lv].landmarks_world() - truth[lv].landmarks_world()

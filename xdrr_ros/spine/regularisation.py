@@ -56,29 +56,30 @@ def expected_landmark_rms_mm(confidence):
     return float(np.exp(np.interp(float(confidence), c, np.log(r))))
 
 
-def confidence_weight(status, confidence, sigma_landmark_mm=SIGMA_LANDMARK_MM):
-    """Data weight of a registered vertebra (module doc)."""
+def confidence_weight(status, confidence):
+    """Data weight of a registered vertebra (module doc), relative to the landmark SD
+    :data:`SIGMA_LANDMARK_MM` that :func:`regularise` fits with."""
     status = RegistrationStatus(int(status))
     if status in (RegistrationStatus.OK, RegistrationStatus.LOW_CONFIDENCE):
-        return min(1.0, 3.0 * sigma_landmark_mm ** 2 / expected_landmark_rms_mm(confidence) ** 2)
+        return min(1.0, 3.0 * SIGMA_LANDMARK_MM ** 2 / expected_landmark_rms_mm(confidence) ** 2)
     return {RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
 
 
-def regularise(stats, models, weights, sigma_landmark_mm=SIGMA_LANDMARK_MM, corrected_mm=1.0, prior="difference",
-               centres=None, sigma_centre_mm=DEFAULT_DETECTION_SD_MM, **fit_kw):
+def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", centres=None,
+               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
-    (:func:`confidence_weight`) -> :class:`Regularisation`. ``sigma_landmark_mm``: the landmark SD of a
-    confident registration; ``prior``: see :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth
-    deformity is not pulled towards the template's posture); ``centres`` {label: (3,) mm}: the body-centre
-    detections the initial models came from, an independent observation with SD ``sigma_centre_mm`` (module
-    doc)."""
+    (:func:`confidence_weight`) -> :class:`Regularisation`, the landmarks' SD that of a confident registration
+    (:data:`SIGMA_LANDMARK_MM`, the one the weights are relative to); ``prior``: see
+    :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth deformity is not pulled towards the
+    template's posture); ``centres`` {label: (3,) mm}: the body-centre detections the initial models came
+    from, an independent observation with SD ``sigma_centre_mm`` (module doc)."""
     poses = {lv: m.pose for lv, m in models.items()}
     observed = {lv: m.landmarks_world() for lv, m in models.items()}
     landmarks = {lv: (observed[lv], observed[lv]) for lv in models}
     weights = {lv: float(weights.get(lv, 0.0)) for lv in models}
     centres = {lv: np.asarray(c, float) for lv, c in (centres or {}).items() if lv in models}
     fit = fit_spine(stats, poses, landmarks=landmarks, centres=centres, weights=weights,
-                    sigma_landmark_mm=sigma_landmark_mm, sigma_centre_mm=sigma_centre_mm, prior=prior, **fit_kw)
+                    sigma_landmark_mm=SIGMA_LANDMARK_MM, sigma_centre_mm=sigma_centre_mm, prior=prior, **fit_kw)
     out, moved = {}, {}
     for lv, pose in fit.poses.items():
         m = models[lv]
