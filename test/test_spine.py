@@ -115,12 +115,12 @@ def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one(
 
 
 def test_confidence_weights_are_inverse_error_variances_of_the_calibration():
-    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.87 mm (the confident bin) and 8.7 mm (the worst)
+    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.87 mm (the confident bin) and 8.88 mm (the worst)
     assert confidence_weight(0, 0.99) == pytest.approx(3 * 0.25 / 0.87 ** 2)
-    assert confidence_weight(1, 0.65) == pytest.approx(3 * 0.25 / 8.70 ** 2) == confidence_weight(1, 0.2)
-    assert expected_landmark_rms_mm(0.77) == pytest.approx(5.44)
-    mid = expected_landmark_rms_mm(0.5 * (0.77 + 0.82))                  # log-linear between table rows
-    assert mid == pytest.approx(np.sqrt(5.44 * 3.35))
+    assert confidence_weight(1, 0.74) == pytest.approx(3 * 0.25 / 8.88 ** 2) == confidence_weight(1, 0.2)
+    assert expected_landmark_rms_mm(0.87) == pytest.approx(3.87)
+    mid = expected_landmark_rms_mm(0.5 * (0.87 + 0.93))                  # log-linear between table rows
+    assert mid == pytest.approx(np.sqrt(3.87 * 2.34))
     grid = [confidence_weight(1, c) for c in np.linspace(0.5, 1.0, 26)]
     assert all(b >= a for a, b in zip(grid, grid[1:]))                  # more confident, never less weight
     assert confidence_weight(2, 0.9) == pytest.approx(1e-3) and confidence_weight(3, 0.9) == 0.0

@@ -13,10 +13,10 @@ from xdrr_ros.translation.translator import (WEIGHTS_DIR, Translator, Translator
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "translator_heldout_patches.npz"
 # Middle-channel SSIM of the shipped weights on the fixture's held-out patches (T4, T8, L1 of evaluation
-# variant 1000) when they were exported: pa 0.63 / 0.63 / 0.53, lat 0.72 / 0.72 / 0.61 (mean 0.60 / 0.68;
+# variant 1000) when they were exported: pa 0.70 / 0.68 / 0.56, lat 0.75 / 0.79 / 0.71 (mean 0.65 / 0.75;
 # tools/make_translator_fixture.py prints them). The floor sits below with a margin for float differences
 # across machines; an untrained generator scores ~0.05 on the same patches.
-MIN_MIDDLE_SSIM = {"pa": 0.53, "lat": 0.62}
+MIN_MIDDLE_SSIM = {"pa": 0.60, "lat": 0.70}
 
 
 @pytest.fixture(scope="module")

@@ -24,8 +24,9 @@ DEFAULT_LEVELS = ("T4", "T8", "T11", "L1")
 def add_arguments(parser):
     parser.add_argument("--seed", type=check.integer(0, 10 ** 6), default=0,
                         help="evaluation seed of the test variants (default 0)")
-    parser.add_argument("--calibration-seed", type=check.integer(0, 10 ** 6), default=1,
-                        help="evaluation seed of the calibration variants (default 1; must differ from --seed)")
+    parser.add_argument("--calibration-seed", type=check.integer(0, 10 ** 6), default=3,
+                        help="evaluation seed of the calibration variants (default 3, not the report's --seed 1; "
+                             "must differ from --seed)")
     parser.add_argument("--variants", type=check.integer(1, 99), default=2, help="variants per set (default 2)")
     parser.add_argument("--trials", type=check.integer(1, 1000), default=2,
                         help="random starts per level (default 2)")

@@ -43,9 +43,10 @@ class Regularisation:
 
 
 # (median confidence, landmark RMS error mm) of registered vertebrae per confidence bin, on the validation
-# variants 200-201 with translated and oracle targets (56 fits each; 3, 20, 5, 4, 24 per bin):
-# `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15, shipped translator weights of 2026-12-14).
-LANDMARK_RMS_BY_CONFIDENCE = ((0.65, 8.70), (0.77, 5.44), (0.82, 3.35), (0.95, 1.45), (0.96, 0.87))
+# variants 200-201 with translated and oracle targets (56 fits each; 3, 22, 7, 24 per bin, none in 0.7-0.8):
+# `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 04:37, the translator weights of 04:30 and
+# the failure calibration made with them).
+LANDMARK_RMS_BY_CONFIDENCE = ((0.74, 8.88), (0.87, 3.87), (0.93, 2.34), (0.96, 0.87))
 SIGMA_LANDMARK_MM = 0.5
 
 
