@@ -175,3 +175,13 @@ def test_weight_calibration_bins_by_confidence():
     assert rows[1] == pytest.approx((0.85, 1, 2.0))
     assert rows[2] == pytest.approx((0.995, 2, 1.0))          # confidence 1.0 falls in the last bin
     assert len(binned_rms(samples, edges=(0.0, 0.5, 0.7, 1.0))) == 2   # empty bins give no row
+
+
+def test_load_case_gives_the_truth_of_the_requested_levels_only():
+    from xdrr_ros.evaluation.pipeline import load_case
+
+    truth, views, displays = load_case(1100, ["T5", "T6"], with_xray=False)
+    assert list(truth) == ["T5", "T6"] and all(truth[lv].label == lv for lv in truth)
+    assert sorted(views) == ["lat", "pa"] and displays is None
+    gap = np.linalg.norm(truth["T5"].pose[:3, 3] - truth["T6"].pose[:3, 3])
+    assert 15.0 < gap < 35.0                       # neighbouring thoracic body centres, mm
