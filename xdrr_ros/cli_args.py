@@ -195,7 +195,9 @@ def add_validation_flag(parser):
                              "or evaluated on) instead of the evaluation variants of --seed; --variants at most 2")
 
 
-def check_validation_variants(args, available):
-    """Refuse ``--validation`` with more ``--variants`` than the ``available`` validation variants."""
-    if args.validation and args.variants > available:
-        raise UsageError(f"--validation has {available} variants; --variants {args.variants} asks for more")
+def check_validation_variants(args):
+    """Refuse ``--validation`` with more ``--variants`` than there are validation variants."""
+    from .translation.dataset import VALIDATION_SEEDS
+
+    if args.validation and args.variants > len(VALIDATION_SEEDS):
+        raise UsageError(f"--validation has {len(VALIDATION_SEEDS)} variants; --variants {args.variants} asks for more")

@@ -63,9 +63,7 @@ def _print_summary(doc):
 
 def run(args):
     """Entry point of ``xdrr evaluate pipeline``."""
-    from ..translation.dataset import VALIDATION_SEEDS
-
-    check.check_validation_variants(args, len(VALIDATION_SEEDS))
+    check.check_validation_variants(args)
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..translation.dataset import case_seeds
     from .pipeline import build_setup, evaluate_variant, summarise

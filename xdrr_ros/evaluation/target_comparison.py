@@ -166,9 +166,7 @@ def add_arguments(parser):
 
 
 def run(args):
-    from ..translation.dataset import VALIDATION_SEEDS
-
-    check.check_validation_variants(args, len(VALIDATION_SEEDS))
+    check.check_validation_variants(args)
     metrics = [m.strip().upper() for m in args.metrics.split(",") if m.strip()]
     targets = [t.strip() for t in args.targets.split(",") if t.strip()]
     levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] or None

@@ -187,9 +187,7 @@ def add_arguments(parser):
 
 
 def run(args):
-    from ..translation.dataset import VALIDATION_SEEDS
-
-    check.check_validation_variants(args, len(VALIDATION_SEEDS))
+    check.check_validation_variants(args)
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     views = [v.strip() for v in args.views.split(",") if v.strip()]
