@@ -146,3 +146,17 @@ def test_good_invocation_still_works(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["bench", "replay", "--messages", "5", "--period", "0.02", "--json", str(out)]) == 0
     assert out.exists() and '"received": 5' in out.read_text()
+
+
+def test_failure_calibration_variants_are_not_the_reports_or_the_test_variants():
+    import argparse
+
+    from xdrr_ros.evaluation.failure_detection_cli import add_arguments
+    from xdrr_ros.translation.dataset import evaluation_seeds
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--json", "f.json"])
+    calibration = set(evaluation_seeds(args.calibration_seed, args.variants))
+    assert not calibration & set(evaluation_seeds(args.seed, args.variants))    # its own test variants
+    assert not calibration & set(evaluation_seeds(1, 3))                         # the README's figures (--seed 1)
