@@ -94,6 +94,8 @@ BAD = [
     ("evaluate failures --seed 1 --calibration-seed 1 --json {tmp}/f.json", "--calibration-seed"),
     ("evaluate failures --levels T4,Q1 --json {tmp}/f.json", "--levels"),
     ("evaluate failures --max-false-ok 0.9 --json {tmp}/f.json", "--max-false-ok"),
+    ("evaluate failures --mode elastic --json {tmp}/f.json", "--mode"),
+    ("evaluate failures --mode nonrigid --workers 0 --json {tmp}/f.json", "--workers"),
     ("evaluate failures --from-cases {missing} --json {tmp}/f.json", "--from-cases"),
     ("evaluate failures --json {file}/f.json", "--json"),
     ("evaluate failures --write-calibration {file}/c.json --json {tmp}/f.json", "--write-calibration"),

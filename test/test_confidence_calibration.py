@@ -149,6 +149,26 @@ def test_shipped_calibration_trusts_a_perfect_fit_and_not_a_wrong_one():
     assert cal.ok(perfect) and not cal.ok(wrong) and cal.probability(perfect) > cal.probability(wrong)
 
 
+def test_the_pipeline_has_its_own_non_rigid_calibration():
+    from xdrr_ros.evaluation.pipeline import pipeline_config
+    from xdrr_ros.registration.calibration import SHIPPED_CALIBRATIONS
+
+    cal = load_calibration(mode="nonrigid")
+    assert SHIPPED_CALIBRATIONS["nonrigid"].is_file() and SHIPPED_CALIBRATIONS["nonrigid"] != SHIPPED_CALIBRATION
+    assert cal.applies_to("NCC", "nonrigid") and not cal.applies_to("NCC", "rigid")
+    assert not load_calibration().applies_to("NCC", "nonrigid")
+    assert "--mode nonrigid" in cal.provenance["command"] and not set(cal.provenance["test_variants"]) & set(
+        cal.provenance["calibration_variants"])
+    perfect = fit_features([0.99, 0.99], [0.99, 0.99], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 6.0, 11.0)
+    wrong = fit_features([0.6, 0.7], [0.7, 0.75], [7.0, 3.0, -2.0, 12.0, 4.0, 1.0], True, True, 6.0, 11.0)
+    assert cal.ok(perfect) and not cal.ok(wrong)
+    cfg = pipeline_config()
+    assert cfg.mode == "nonrigid" and cfg.calibration == cal
+    assert pipeline_config(calibrated=False).calibration is None and pipeline_config("NGI").calibration is None
+    with pytest.raises(CalibrationError, match="no calibration is shipped for mode 'scale'"):
+        load_calibration(mode="scale")
+
+
 def test_faults_change_the_target_as_documented():
     rng = np.random.default_rng(0)
     images = rng.uniform(0, 10, (2, 8, 8)).astype(np.float32)

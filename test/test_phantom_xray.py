@@ -8,7 +8,7 @@ from xdrr_ros.geometry.projection import ProjectionModel
 from xdrr_ros.phantom.ct import load_ct
 from xdrr_ros.phantom.geometry import CArmGeometry, biplanar_views
 from xdrr_ros.phantom.models import ct_vertebra_models
-from xdrr_ros.phantom.xray import MU_WATER_PER_MM, hu_to_mu, line_integrals, simulate_biplanar
+from xdrr_ros.phantom.xray import BONE_SLOPE, MU_WATER_PER_MM, hu_to_mu, line_integrals, simulate_biplanar, soft_bone_mu
 
 SMALL = CArmGeometry().scaled(256)
 
@@ -28,8 +28,13 @@ def images(setup):
 
 
 def test_hu_to_mu():
-    np.testing.assert_allclose(hu_to_mu(np.array([-1000.0, 0.0, 1000.0, -2048.0])),
-                               [0.0, MU_WATER_PER_MM, 2 * MU_WATER_PER_MM, 0.0], rtol=1e-6)
+    # water's line up to 0 HU; above it the bone slope (1000 HU: 1 + 1.22 water); air and below: 0
+    np.testing.assert_allclose(hu_to_mu(np.array([-1000.0, -500.0, 0.0, 1000.0, -2048.0])),
+                               [0.0, 0.5 * MU_WATER_PER_MM, MU_WATER_PER_MM, (1 + BONE_SLOPE) * MU_WATER_PER_MM, 0.0],
+                               rtol=1e-6)
+    assert BONE_SLOPE == pytest.approx((2.94 - 1) / (2.59 - 1), abs=0.01)  # NIST cortical bone 60 vs 70 keV
+    soft, bone = soft_bone_mu(np.array([-300.0, 800.0]))
+    np.testing.assert_allclose(soft + BONE_SLOPE * bone, hu_to_mu(np.array([-300.0, 800.0])), rtol=1e-6)
 
 
 def test_view_conventions(setup):
@@ -88,9 +93,9 @@ def test_bone_brighter_than_soft_tissue(setup, images):
         spine = pa.display[v - 1:v + 2, u - 1:u + 2].mean()
         for dx in (-60.0, 60.0):
             u2, v2 = np.round(views["pa"].project(c + [dx, 0, 0])).astype(int)
-            # 0.01: at T10 the liver dome lies 60 mm to the right (0.015 darker than the spine once the CT's
-            # contrast-enhanced aorta no longer adds to the spine's pixels)
-            assert spine > pa.display[v2 - 1:v2 + 2, u2 - 1:u2 + 2].mean() + 0.01, (lv, dx)
+            # 0.005: at T10 the liver dome and a rib lie 60 mm to the right (0.008 darker than the spine, 0.015
+            # with the CT's own bone slope, once the contrast-enhanced aorta no longer adds to the spine's pixels)
+            assert spine > pa.display[v2 - 1:v2 + 2, u2 - 1:u2 + 2].mean() + 0.005, (lv, dx)
             assert pa.line_integral[v, u] > pa.line_integral[v2, u2], (lv, dx)
     for im in images.values():
         assert im.display.dtype == np.float32 and 0 <= im.display.min() and im.display.max() <= 1

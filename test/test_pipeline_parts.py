@@ -164,6 +164,18 @@ def test_registration_targets_crop_about_the_models_translated_or_oracle():
             np.testing.assert_allclose(pviews[k].p, views[n].with_patch_transform(a, 128, 128).p)
             want = translator.translate(displays[n], n, views[n], {lv: truth[lv]})[lv].image[1]
             np.testing.assert_allclose(images[k], want, atol=1e-3)   # batched vs one patch: float order
+    # the failure experiment's oracle condition: the true DRR in the translator's own crops
+    from xdrr_ros.evaluation.failure_detection import _crop_targets
+
+    r = MeshDRRRenderer()
+    for lv in truth:
+        pviews, images = _crop_targets("oracle", translator, r, None, views, truth[lv], truth[lv])
+        for k, pv in enumerate(pviews):
+            np.testing.assert_allclose(pv.p, translated[lv][0][k].p)
+            r.set_views([pv])
+            r.add_object("check", truth[lv].mesh)
+            np.testing.assert_allclose(images[k], r.render("check", truth[lv].pose[None])[0, 0], atol=1e-5)
+            r.remove_object("check")
 
 
 def test_weight_calibration_bins_by_confidence():

@@ -115,15 +115,26 @@ def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one(
 
 
 def test_confidence_weights_are_inverse_error_variances_of_the_calibration():
-    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.87 mm (the confident bin) and 8.88 mm (the worst)
+    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.87 mm (the confident bin) and 9.27 mm (the worst)
     assert confidence_weight(0, 0.99) == pytest.approx(3 * 0.25 / 0.87 ** 2)
-    assert confidence_weight(1, 0.74) == pytest.approx(3 * 0.25 / 8.88 ** 2) == confidence_weight(1, 0.2)
-    assert expected_landmark_rms_mm(0.87) == pytest.approx(3.87)
+    assert confidence_weight(1, 0.76) == pytest.approx(3 * 0.25 / 9.27 ** 2) == confidence_weight(1, 0.2)
+    assert expected_landmark_rms_mm(0.87) == pytest.approx(3.71)
     mid = expected_landmark_rms_mm(0.5 * (0.87 + 0.93))                  # log-linear between table rows
-    assert mid == pytest.approx(np.sqrt(3.87 * 2.34))
+    assert mid == pytest.approx(np.sqrt(3.71 * 2.03))
     grid = [confidence_weight(1, c) for c in np.linspace(0.5, 1.0, 26)]
     assert all(b >= a for a, b in zip(grid, grid[1:]))                  # more confident, never less weight
     assert confidence_weight(2, 0.9) == pytest.approx(1e-3) and confidence_weight(3, 0.9) == 0.0
+
+
+def test_a_registration_weighs_by_its_ncc_not_by_its_calibrated_confidence():
+    from xdrr_ros.registration.result import RegistrationResult, RegistrationStatus
+    from xdrr_ros.spine import result_weight
+
+    res = RegistrationResult(RegistrationStatus.LOW_CONFIDENCE, "", np.eye(4), np.eye(4), confidence=0.02,
+                             ncc_per_view=np.array([0.97, 0.93]))
+    assert result_weight(res) == pytest.approx(confidence_weight(1, 0.93))
+    failed = RegistrationResult(RegistrationStatus.FAILED, "", np.eye(4), np.eye(4), ncc_per_view=np.array([0.9, 0.9]))
+    assert result_weight(failed) == pytest.approx(1e-3)
 
 
 def test_triangulation_recovers_points_and_reports_residuals():

@@ -241,3 +241,13 @@ def test_real_spine_core_when_installed(rclpy_context):
         ex.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+def test_weights_are_keyed_on_the_ncc_not_on_a_calibrated_confidence():
+    from xdrr_ros.nodes.spine_model_node import ncc_confidence
+
+    calibrated = VertebraRegistration(label="T4", metric="NCC", similarity_per_view=[0.93, 0.88], confidence=0.02)
+    assert ncc_confidence(calibrated) == pytest.approx(0.88)          # the worse view's NCC, not P(error < 2 mm)
+    other = VertebraRegistration(label="T4", metric="NGI", similarity_per_view=[0.5, 0.4], confidence=0.7)
+    assert ncc_confidence(other) == pytest.approx(0.7)                # no NCC to read: the published confidence
+    assert ncc_confidence(VertebraRegistration(label="T4", metric="NCC", confidence=0.6)) == pytest.approx(0.6)

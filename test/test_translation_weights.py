@@ -13,9 +13,10 @@ from xdrr_ros.translation.translator import (WEIGHTS_DIR, Translator, Translator
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "translator_heldout_patches.npz"
 # Middle-channel SSIM of the shipped weights on the fixture's held-out patches (T4, T8, L1 of evaluation
-# variant 1000) when they were exported: pa 0.70 / 0.68 / 0.56, lat 0.75 / 0.79 / 0.71 (mean 0.65 / 0.75;
-# tools/make_translator_fixture.py prints them). The floor sits below with a margin for float differences
-# across machines; an untrained generator scores ~0.05 on the same patches.
+# variant 1000, radiographs with the bone slope of 2026-12-15, phantom.xray.BONE_SLOPE): pa 0.70 / 0.68 / 0.57,
+# lat 0.75 / 0.80 / 0.72 (mean 0.65 / 0.76; tools/make_translator_fixture.py prints them). The floor sits
+# below with a margin for float differences across machines; an untrained generator scores ~0.05 on the same
+# patches.
 MIN_MIDDLE_SSIM = {"pa": 0.60, "lat": 0.70}
 
 

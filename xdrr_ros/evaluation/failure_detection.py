@@ -1,11 +1,18 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Failure detection: good fits and injected faults, the confidence calibration and its detection rates.
 
-Cases: for every phantom variant (never a training variant), level and seeded start (U[-5, 5] mm,
-U[-10, 10] deg per axis, as Table III) the variant's ground-truth mesh is registered rigidly with NCC
-(the rigid experiment isolates the target, as Table III) onto the target of a *condition* — ``translated``
-(the translator's middle channel, the product path) or ``oracle`` (the ground-truth DRR of the crop: what
-a perfect translator would give) — as it is, or with one of the :data:`FAULTS` injected:
+Cases, per registration mode (a calibration holds for the fits it was fitted on):
+
+- ``rigid`` (:func:`run_cases`): for every phantom variant (never a training variant), level and seeded start
+  (U[-5, 5] mm, U[-10, 10] deg per axis, as Table III) the variant's ground-truth mesh is registered rigidly
+  with NCC (the rigid experiment isolates the target, as Table III);
+- ``nonrigid`` (:func:`run_pipeline_cases`): the pipeline's fits (Table IV set-up, :mod:`.pipeline`): per
+  variant and trial (its own simulated body-centre detections) every level's mean shape from the initial
+  spine, registered non-rigidly (pose, scale, shape modes) with NCC;
+
+onto the target of a *condition* — ``translated`` (the translator's middle channel, the product path) or
+``oracle`` (the ground-truth DRR of the crop: what a perfect translator would give) — as it is, or with one
+of the :data:`FAULTS` injected:
 
 - ``wrong_vertebra``: the patch pair of the cranial neighbour (caudal for the first level) delivered under
   this vertebra's label (its own crop geometry);
@@ -26,7 +33,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.projection import VIEW_NAMES
 from ..registration.calibration import result_features
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
@@ -36,19 +42,15 @@ SHIFT_MM = 10.0
 
 
 def _crop_targets(condition, translator, oracle, displays, views, model, truth):
-    """(patch views, targets (2, S, S)) of ``condition`` for the translator's crop about ``model``."""
-    from .pipeline import translated_targets
+    """(patch views, targets (2, S, S)) of ``condition`` for the translator's crop about ``model`` (the oracle
+    DRR of ``truth`` rendered with ``oracle``)."""
+    from .pipeline import oracle_targets, translated_targets
 
+    one = {model.label: model}
     if condition == "translated":
-        return translated_targets(translator, displays, views, {model.label: model})[model.label]
-    size = translator.size
-    pviews = [views[n].with_patch_transform(translator.crop_transform(views[n], model), size, size)
-              for n in VIEW_NAMES]
-    oracle.add_object("truth", truth.mesh)
-    oracle.set_views(pviews)
-    images = oracle.render("truth", truth.pose[None])[0]
-    oracle.remove_object("truth")
-    return pviews, images
+        return translated_targets(translator, displays, views, one)[model.label]
+    return oracle_targets({model.label: truth}, views, one, translator.size, translator.crop_transform,
+                          oracle)[model.label]
 
 
 def _shifted(model, mm):
@@ -120,6 +122,70 @@ def _row(res, cfg, truth, variant, level, trial, condition, fault):
     return {"variant": variant, "level": level, "trial": trial, "condition": condition, "fault": fault,
             "rms_mm": rms, "good": bool(rms < SUCCESS_MM), "status": res.status.name,
             "confidence": float(res.confidence), "features": feats.tolist()}
+
+
+def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults, seed):
+    """Rows of one variant in the non-rigid set-up: every trial x condition x fault, all ``levels`` of a
+    condition and fault registered in one batch (see module doc)."""
+    from dataclasses import replace
+
+    from ..anatomy.labels import sort_cranial_to_caudal
+    from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
+    from ..translation import dataset as ds
+    from .pipeline import initial_spine
+
+    displays = {n: ds.standard_display(d, n) for n in d.views}
+    order = list(sort_cranial_to_caudal(d.models))
+    levels = [lv for lv in (levels or setup.templates) if lv in d.models and lv in setup.templates]
+    cfg = setup.registrar.config
+    rows = []
+    for k in range(trials):
+        trial_seed = d.seed + 7919 * k   # k = 0: the detections the pipeline itself draws for this variant
+        _, initial = initial_spine(setup, {lv: d.models[lv] for lv in setup.templates}, trial_seed,
+                                   DEFAULT_DETECTION_SD_MM)
+        rng = np.random.default_rng([seed, d.seed, k])
+        for condition in conditions:
+            def crop(m, t, condition=condition):
+                return _crop_targets(condition, setup.translator, oracle, displays, d.views, m, t)
+
+            inputs = {}
+            for lv in levels:
+                i = order.index(lv)
+                other = order[i - 1] if i > 0 else order[i + 1]
+                init, gt = initial[lv], d.models[lv]
+                inputs[lv] = (*crop(init, gt),
+                              crop(replace(initial[other], label=lv), d.models[other]) if "wrong_vertebra" in faults
+                              else None,
+                              crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
+            for fault in faults:
+                tasks = []
+                for lv in levels:
+                    pv, tg = faulty_target(fault, inputs[lv][0], inputs[lv][1], rng, *inputs[lv][2:])
+                    tasks.append((lv, pv, np.asarray(tg, np.float32), initial[lv].pose))
+                results = setup.registrar.register_all(tasks, seed=trial_seed)
+                rows += [_row(results[lv], cfg, d.models[lv].landmarks_world(), d.seed, lv, k, condition, fault)
+                         for lv in levels]
+    return rows
+
+
+def run_pipeline_cases(seeds, levels, trials, seed, workers=1, conditions=CONDITIONS, faults=FAULTS, progress=print):
+    """Rows for every variant seed in the non-rigid set-up (see module doc), ``levels`` None: every level of the
+    spine; the pipeline's registration (:func:`~xdrr_ros.evaluation.pipeline.build_setup`, NCC, no restarts, no
+    calibration: the raw rule) over ``workers`` processes."""
+    from ..drr.renderer import MeshDRRRenderer
+    from ..translation import dataset as ds
+    from .pipeline import build_setup, pipeline_config
+
+    setup = build_setup(pipeline_config(calibrated=False, seed=seed), workers=workers)
+    oracle = MeshDRRRenderer()
+    rows = []
+    try:
+        for d in ds.load_variants(seeds):
+            rows += _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults, seed)
+            progress(f"variant {d.seed}: {len(rows)} cases")
+    finally:
+        setup.registrar.close()
+    return rows
 
 
 def run_cases(seeds, levels, trials, seed, translator, conditions=CONDITIONS, faults=FAULTS, progress=print):

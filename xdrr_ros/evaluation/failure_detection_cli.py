@@ -2,9 +2,10 @@
 """``xdrr evaluate failures``: calibrate the confidence on one set of variants, measure it on another.
 
 ``xdrr evaluate failures --seed S --calibration-seed C --variants K --trials N --json OUT
-[--write-calibration PATH|package]``. Cases and rates: :mod:`xdrr_ros.evaluation.failure_detection`. The
-JSON holds the calibration, the rates of the raw (uncalibrated) rule and of the calibrated one on the test
-variants (overall, per condition, per fault) and every case.
+[--mode rigid|nonrigid] [--write-calibration PATH|package]``. Cases and rates:
+:mod:`xdrr_ros.evaluation.failure_detection`. The JSON holds the calibration, the rates of the raw
+(uncalibrated) rule and of the calibrated one on the test variants (overall, per condition, per fault) and
+every case.
 """
 from __future__ import annotations
 
@@ -19,6 +20,10 @@ from .. import cli_args as check
 from . import failure_detection as fd
 
 DEFAULT_LEVELS = ("T4", "T8", "T11", "L1")
+MODES = ("rigid", "nonrigid")
+REGISTERED_MODEL = {"rigid": "the variant's ground-truth mesh, rigid NCC (Table III set-up)",
+                    "nonrigid": "the level's mean shape from the pipeline's initial spine, non-rigid NCC (Table IV "
+                                "set-up)"}
 
 
 def add_arguments(parser):
@@ -30,8 +35,15 @@ def add_arguments(parser):
     parser.add_argument("--variants", type=check.integer(1, 99), default=2, help="variants per set (default 2)")
     parser.add_argument("--trials", type=check.integer(1, 1000), default=2,
                         help="random starts per level (default 2)")
-    parser.add_argument("--levels", type=check.level_list, default=",".join(DEFAULT_LEVELS),
-                        help="comma-separated levels")
+    parser.add_argument("--levels", type=check.level_list, default=None,
+                        help="comma-separated levels (default: " + ",".join(DEFAULT_LEVELS) + " rigid, every level of "
+                             "the spine non-rigid)")
+    parser.add_argument("--mode", choices=MODES, default="rigid",
+                        help="rigid: the variant's own mesh from Table III starts (the registration node's fits); "
+                             "nonrigid: the pipeline's fits of the mean shapes from its initial spine (one trial = "
+                             "one draw of the body-centre detections)")
+    parser.add_argument("--workers", type=check.integer(1, 64), default=None,
+                        help="registration worker processes of --mode nonrigid (default: one per CPU)")
     parser.add_argument("--max-false-ok", type=check.real(0.0, 0.5), default=0.0,
                         help="share of bad calibration fits allowed to be OK (default 0: none)")
     parser.add_argument("--json", type=check.output_file, required=True, help="output JSON path")
@@ -50,12 +62,12 @@ def _check(args):
         raise check.UsageError("--calibration-seed must differ from --seed (the test variants)")
 
 
-def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance):
+def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance, mode="rigid"):
     """(calibration, document) from the calibration set's and the test set's rows."""
     from ..registration.calibration import fit_calibration
 
     cal = fit_calibration(np.array([r["features"] for r in cal_rows]), np.array([r["good"] for r in cal_rows]),
-                          max_false_ok=max_false_ok, provenance=provenance)
+                          max_false_ok=max_false_ok, mode=mode, provenance=provenance)
     doc = {"experiment": "failure detection: calibrated confidence vs true landmark error (< 2 mm good)",
            "calibration": json.loads(cal.to_json()),
            "calibration_set": {"raw": fd.breakdown(cal_rows), "calibrated": fd.breakdown(cal_rows, cal)},
@@ -65,14 +77,15 @@ def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance):
 
 
 def run(args):
-    from ..registration.calibration import SHIPPED_CALIBRATION
+    from ..registration.calibration import SHIPPED_CALIBRATIONS
     from ..translation import dataset as ds
     from ..translation.translator import Translator
+    from .pipeline import default_workers
 
     _check(args)
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
-    levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()]
+    levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] if args.levels else None
     t0 = time.perf_counter()
     cal_seeds = ds.evaluation_seeds(args.calibration_seed, args.variants)
     test_seeds = ds.evaluation_seeds(args.seed, args.variants)
@@ -80,21 +93,28 @@ def run(args):
     if args.from_cases:
         cases = json.loads(pathlib.Path(args.from_cases).read_text())["cases"]
         cal_rows, test_rows = cases["calibration"], cases["test"]
-    else:
+    elif args.mode == "rigid":
+        levels = levels or list(DEFAULT_LEVELS)
         cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator)
         test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator)
+    else:
+        workers = args.workers or default_workers()
+        cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, workers)
+        test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, workers)
     weights = {v: translator.metadata[v].get("exported") for v in translator.metadata}
+    named = ("seed", "calibration_seed", "variants", "trials", "levels", "mode", "max_false_ok")
     provenance = {"command": "xdrr evaluate failures " + " ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
-        if k in ("seed", "calibration_seed", "variants", "trials", "levels", "max_false_ok")),
-        "calibration_variants": list(cal_seeds), "test_variants": list(test_seeds), "levels": levels,
+        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None and k in named),
+        "calibration_variants": list(cal_seeds), "test_variants": list(test_seeds),
+        "levels": list(dict.fromkeys(r["level"] for r in cal_rows)),
         "translator_weights_exported": weights, "date": datetime.date.today().isoformat(),
-        "registered_model": "the variant's ground-truth mesh, rigid NCC (Table III set-up)"}
-    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance)
+        "registered_model": REGISTERED_MODEL[args.mode]}
+    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, args.mode)
     doc["wall_seconds"] = time.perf_counter() - t0
     out.write_text(json.dumps(doc, indent=1))
     if args.write_calibration:
-        path = SHIPPED_CALIBRATION if args.write_calibration == "package" else pathlib.Path(args.write_calibration)
+        path = (SHIPPED_CALIBRATIONS[args.mode] if args.write_calibration == "package"
+                else pathlib.Path(args.write_calibration))
         path.write_text(cal.to_json())
         print(f"calibration written to {path}")
     print(json.dumps({k: doc["test_set"][k]["all"] for k in ("raw", "calibrated")}, indent=1))

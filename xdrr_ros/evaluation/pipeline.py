@@ -53,6 +53,16 @@ def default_workers():
     return max(1, min(64, os.cpu_count() or 1))
 
 
+def pipeline_config(metric="NCC", restarts=0, calibrated=True, **kw):
+    """The pipeline's :class:`~xdrr_ros.registration.RegistrationConfig`: non-rigid, and with ``calibrated``
+    (NCC only) the shipped non-rigid calibration (``xdrr evaluate failures --mode nonrigid``) deciding OK."""
+    from ..registration import RegistrationConfig
+    from ..registration.calibration import load_calibration
+
+    cal = load_calibration(mode="nonrigid") if calibrated and metric.upper() == "NCC" else None
+    return RegistrationConfig(mode="nonrigid", metric=metric, restarts=restarts, calibration=cal, **kw)
+
+
 def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None, weights_dir=None):
     """:class:`PipelineSetup` (templates = the undeformed CT's models; one shape model per level;
     ``weights_dir``: translator weights other than the shipped ones)."""
@@ -77,17 +87,18 @@ def build_setup(registration_config, n_modes=10, workers=1, targets="translator"
                          {"n_modes": n_modes, "workers": workers, "targets": targets})
 
 
-def oracle_targets(truth, views, initial, size):
-    """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in image-aligned vertebra
-    crops about the initial models (a registration target needs no particular crop orientation)."""
+def oracle_targets(truth, views, initial, size, crop_transform=None, renderer=None):
+    """{level: (patch views, targets)} of ground-truth DRRs (the varied meshes) in crops about the initial
+    models: ``crop_transform(view, model)`` -> 3x3 full image -> patch (default: image-aligned vertebra crops, as
+    a registration target needs no particular crop orientation); ``renderer``: one to reuse."""
     from ..drr.renderer import MeshDRRRenderer
     from ..geometry.patch import vertebra_patch_transform
 
-    r = MeshDRRRenderer()
+    crop_transform = crop_transform or (lambda view, m: vertebra_patch_transform(view, m, size)[0])
+    r = renderer or MeshDRRRenderer()
     out = {}
     for lv, m in initial.items():
-        pviews = [views[n].with_patch_transform(vertebra_patch_transform(views[n], m, size)[0], size, size)
-                  for n in VIEW_NAMES]
+        pviews = [views[n].with_patch_transform(crop_transform(views[n], m), size, size) for n in VIEW_NAMES]
         r.add_object(lv, truth[lv].mesh)
         r.set_views(pviews)
         out[lv] = (pviews, r.render(lv, truth[lv].pose[None])[0])
@@ -115,27 +126,34 @@ def _registered_models(setup, initial, results):
     """{level: VertebraModel} of the registration (shape model landmarks at the fitted u, fitted pose) and
     the confidence weights."""
     from ..anatomy.vertebra import VertebraModel
-    from ..spine import confidence_weight
+    from ..spine import result_weight
 
     models, weights = {}, {}
     for lv, res in results.items():
         sm = setup.shape_models[lv]
         lm = sm.landmarks(res.shape_coefficients if len(res.shape_coefficients) else None)
         models[lv] = VertebraModel(lv, initial[lv].mesh, lm, res.pose, res.shape_coefficients)
-        weights[lv] = confidence_weight(res.status, res.confidence)
+        weights[lv] = result_weight(res)
     return models, weights
+
+
+def initial_spine(setup, truth, seed, detection_sd_mm):
+    """Steps 1-2: (simulated body-centre detections {level: (3,)}, initial models {level: VertebraModel})."""
+    from ..spine import initial_models, simulate_centre_detections
+
+    centres = simulate_centre_detections(truth, detection_sd_mm, seed=seed)
+    return centres, initial_models({lv: centres[lv] for lv in setup.templates}, setup.stats, setup.templates,
+                                   sigma_mm=detection_sd_mm)
 
 
 def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     """One variant through the pipeline -> (stage outputs {initial, registered, final models}, results,
     regularisation, seconds per stage)."""
-    from ..spine import initial_models, regularise, simulate_centre_detections
+    from ..spine import regularise
 
     sec = {}
     t = time.perf_counter()
-    centres = simulate_centre_detections(truth, detection_sd_mm, seed=seed)
-    initial = initial_models({lv: centres[lv] for lv in setup.templates}, setup.stats, setup.templates,
-                             sigma_mm=detection_sd_mm)
+    centres, initial = initial_spine(setup, truth, seed, detection_sd_mm)
     sec["initialisation"] = time.perf_counter() - t
     t = time.perf_counter()
     targets = registration_targets(setup, truth, views, displays, initial)

@@ -16,7 +16,6 @@ import pathlib
 import time
 
 from .. import cli_args as check
-from ..registration import RegistrationConfig
 from ..similarity import METRICS
 from .pipeline import default_workers
 
@@ -66,11 +65,11 @@ def run(args):
     check.check_validation_variants(args)
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..translation.dataset import case_seeds
-    from .pipeline import build_setup, evaluate_variant, summarise
+    from .pipeline import build_setup, evaluate_variant, pipeline_config, summarise
     from .plots import plot_pose_errors
 
     sd = DEFAULT_DETECTION_SD_MM if args.detection_sd is None else args.detection_sd
-    cfg = RegistrationConfig(mode="nonrigid", metric=args.metric, restarts=args.restarts)
+    cfg = pipeline_config(args.metric, args.restarts)
     t0 = time.perf_counter()
     setup = build_setup(cfg, args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     setup_s = time.perf_counter() - t0

@@ -43,8 +43,7 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     from ..phantom.geometry import CArmGeometry, biplanar_views, default_isocentre
     from ..phantom.models import ct_vertebra_models
     from ..phantom.variants import deformity_transforms, vertebra_motions, warp_volume
-    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
-    from ..translation.dataset import DETECTOR_SIZE, VariantData, variant_recipe
+    from ..translation.dataset import DETECTOR_SIZE, VariantData, soft_bone_integrals, variant_recipe
 
     kw = variant_recipe(seed)
     ct, base = load_ct(), ct_vertebra_models()
@@ -63,10 +62,7 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     if not with_xray:
         return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, {}, {}, models)
     hu, _ = warp_volume(ct, base, motions)
-    soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
-    bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
-    soft = {n: line_integrals(soft_mu, ct.affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
-    bone = {n: line_integrals(bone_mu, ct.affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
+    soft, bone = soft_bone_integrals(hu, ct.affine, views)
     return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
 
 
@@ -115,15 +111,13 @@ def _errors(models, truth):
 
 def run(args):
     """Entry point of ``xdrr evaluate update``."""
-    from ..registration import RegistrationConfig
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..spine.update import UPDATE_SEARCH
     from ..translation.dataset import evaluation_seeds, standard_display
-    from .pipeline import build_setup, landmark_stats, load_case, run_pipeline_once
+    from .pipeline import build_setup, landmark_stats, load_case, pipeline_config, run_pipeline_once
 
     seed = evaluation_seeds(args.seed, 1)[0]
-    setup = build_setup(RegistrationConfig(mode="nonrigid", restarts=0), args.modes, args.workers, args.targets,
-                        weights_dir=args.weights_dir)
+    setup = build_setup(pipeline_config(), args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     with_xray = args.targets == "translator"
     truth, views, displays = load_case(seed, setup.templates, with_xray)
     stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)

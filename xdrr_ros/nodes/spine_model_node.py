@@ -19,7 +19,7 @@ The core it calls (issue 10, ``xdrr_ros.spine``) is reached through one small in
 
     core.initial_models(centres {label: (3,) mm})            -> {label: VertebraModel (mean shape, pose)}
     core.centres_from_picks([view_pa, view_lat], picks {label: (uv_pa, uv_lat)}) -> {label: (3,) mm}
-    core.regularise(models {label: VertebraModel}, quality {label: (status, confidence)}, centres or None)
+    core.regularise(models {label: VertebraModel}, quality {label: (status, NCC confidence)}, centres or None)
                                                              -> ({label: VertebraModel}, [corrected labels])
 
 The body centres of the latest initialisation (3D or picked) go to the regularisation as a second
@@ -55,6 +55,17 @@ from .qos import latched_qos, result_qos, xray_qos
 
 DEFAULT_LEVELS = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2"]
 VIEWS = ("pa", "lat")
+
+
+def ncc_confidence(registration):
+    """The NCC confidence a VertebraRegistration's regularisation weight is keyed on
+    (:func:`xdrr_ros.spine.confidence_weight`): its worse view's similarity when the metric is NCC (the
+    published confidence may be a calibrated probability), else the published confidence."""
+    from ..registration.result import confidence_from_ncc
+
+    if registration.metric.upper() == "NCC" and len(registration.similarity_per_view):
+        return confidence_from_ncc(registration.similarity_per_view)
+    return float(registration.confidence)
 
 
 class SpineCore:
@@ -235,7 +246,7 @@ class SpineModelNode(ManagedNode):
             except (ValueError, LookupError) as e:
                 self._reject(f"xdrr/registrations: {shown(r.label, quoted=False)}: {e}", "xdrr/registrations")
                 continue
-            quality[r.label] = (int(r.status), float(r.confidence))
+            quality[r.label] = (int(r.status), ncc_confidence(r))
         if not models:
             return self._reject("xdrr/registrations: no usable registration", "xdrr/registrations")
         t0 = time.perf_counter()

@@ -1,10 +1,14 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Biplanar X-ray simulation from the CT (Beer-Lambert line integrals through HU -> attenuation).
 
-Physics (monochromatic approximation at an effective energy of ~60 keV):
-``mu = MU_WATER_PER_MM * (1 + HU / 1000)``, clamped >= 0, with mu_water(60 keV) = 0.0206 /mm (NIST XCOM
-0.2059 cm^2/g). Bone uses the same linear map (1000 HU -> 2x water); real cortical bone is somewhat more
-attenuating at 60 keV, which only changes the contrast, not the geometry.
+Physics (monochromatic approximation at an effective energy of 60 keV): up to water,
+``mu = MU_WATER_PER_MM * (1 + min(HU, 0) / 1000)`` (clamped >= 0), with mu_water(60 keV) = 0.0206 /mm (NIST
+XCOM 0.2059 cm^2/g); above water the slope is :data:`BONE_SLOPE` times the CT's own: ``+ BONE_SLOPE *
+MU_WATER_PER_MM * max(HU, 0) / 1000``. HU are measured at the CT's effective energy (about 70 keV at 120 kVp),
+where ICRU-44 cortical bone (1.92 g/cm^3) is 2.59 x water; at 60 keV it is 2.94 x water (NIST XCOM), so bone
+above water attenuates (2.94 - 1) / (2.59 - 1) = 1.22 x more than the CT's line says. Until 2026-12-15 the
+phantom used the CT's line (slope 1), which understated bone contrast. Fat and soft tissue keep water's
+energy dependence (ratio ~1).
 
 Projector: for a pinhole view, every plane of CT voxels normal to the volume axis most aligned with the beam
 maps onto the detector through a homography; each plane is bilinearly resampled onto the detector with
@@ -25,12 +29,21 @@ from dataclasses import dataclass
 import numpy as np
 
 MU_WATER_PER_MM = 0.0206
+BONE_SLOPE = 1.22  # mu above water at 60 keV against the CT's HU line (module doc)
 
 
-def hu_to_mu(hu, mu_water=MU_WATER_PER_MM):
-    """HU -> linear attenuation (/mm), float32, clamped at 0."""
-    mu = np.asarray(hu, np.float32) * np.float32(mu_water / 1000.0) + np.float32(mu_water)
-    return np.maximum(mu, 0.0, out=mu)
+def soft_bone_mu(hu, mu_water=MU_WATER_PER_MM):
+    """(soft, bone) attenuation parts (/mm, float32) of HU: ``soft`` = mu_w (1 + min(HU, 0) / 1000) clamped
+    at 0 (air to water), ``bone`` = mu_w max(HU, 0) / 1000 (the part above water, at the CT's own slope)."""
+    hu = np.asarray(hu, np.float32)
+    soft = np.maximum(np.float32(mu_water) * (1.0 + np.minimum(hu, 0.0) / 1000.0), 0.0).astype(np.float32)
+    return soft, (np.float32(mu_water) * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
+
+
+def hu_to_mu(hu, mu_water=MU_WATER_PER_MM, bone_slope=BONE_SLOPE):
+    """HU -> linear attenuation (/mm) at 60 keV, float32: ``soft + bone_slope * bone`` of :func:`soft_bone_mu`."""
+    soft, bone = soft_bone_mu(hu, mu_water)
+    return soft + np.float32(bone_slope) * bone
 
 
 @dataclass

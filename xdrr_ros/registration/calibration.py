@@ -13,8 +13,9 @@ and injected faults on phantom variants). The OK threshold (:func:`ok_threshold`
 ``max_false_ok`` of the calibration set's bad fits (error >= 2 mm) pass, midway to the next good fit. A
 logistic model on all the features was tried first and measured worse on held-out variants (it trusted the
 blurred translator outputs' high smoothed NCC; docs/reliability.md, failure detection). A calibration holds
-for the metric and mode it was fitted on (:meth:`applies_to`); :func:`load_calibration` reads the shipped
-one (``calibration.json`` beside this module) or a file.
+for the metric and mode it was fitted on (:meth:`applies_to`); :func:`load_calibration` reads a shipped one
+(beside this module: ``calibration.json`` for rigid fits of a vertebra's own mesh, ``calibration_nonrigid.json``
+for the pipeline's non-rigid fits of a level's mean shape) or a file.
 """
 from __future__ import annotations
 
@@ -28,7 +29,9 @@ FEATURES = ("ncc_min", "ncc_mean", "ncc_gap", "smoothed_ncc_min", "translation_s
             "at_bound", "converged")
 SMOOTH_SIGMA_PX = 2.0
 SCORE_FEATURE = "smoothed_ncc_min"
-SHIPPED_CALIBRATION = pathlib.Path(__file__).with_name("calibration.json")
+SHIPPED_CALIBRATIONS = {"rigid": pathlib.Path(__file__).with_name("calibration.json"),
+                        "nonrigid": pathlib.Path(__file__).with_name("calibration_nonrigid.json")}
+SHIPPED_CALIBRATION = SHIPPED_CALIBRATIONS["rigid"]
 
 
 class CalibrationError(ValueError):
@@ -178,9 +181,12 @@ def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid
                                  {**(provenance or {}), **info})
 
 
-def load_calibration(path=None):
-    """The calibration in ``path`` (default: the shipped one); :class:`CalibrationError` when unusable."""
-    path = pathlib.Path(path) if path else SHIPPED_CALIBRATION
+def load_calibration(path=None, mode="rigid"):
+    """The calibration in ``path`` (default: the one shipped for ``mode``, :data:`SHIPPED_CALIBRATIONS`);
+    :class:`CalibrationError` when unusable."""
+    if not path and mode not in SHIPPED_CALIBRATIONS:
+        raise CalibrationError(f"no calibration is shipped for mode {mode!r} (only {sorted(SHIPPED_CALIBRATIONS)})")
+    path = pathlib.Path(path) if path else SHIPPED_CALIBRATIONS[mode]
     try:
         return ConfidenceCalibration.from_json(path.read_text())
     except OSError as exc:

@@ -12,10 +12,10 @@ from .clinical import ClinicalMeasures, CobbAngle, clinical_measures, cobb_angle
 from .fit import SpineFit, fit_spine
 from .initialisation import initial_models, initial_poses, simulate_centre_detections
 from .model import SpineStatistics, spine_statistics
-from .regularisation import Regularisation, confidence_weight, regularise
+from .regularisation import Regularisation, confidence_weight, regularise, result_weight
 from .triangulation import Triangulation, centres_from_picks, triangulate
 
 __all__ = ["ClinicalMeasures", "CobbAngle", "Regularisation", "SpineFit", "SpineStatistics", "Triangulation",
            "centres_from_picks", "clinical_measures", "cobb_angles", "confidence_weight", "fit_spine",
-           "initial_models", "initial_poses", "regularise", "simulate_centre_detections", "spine_statistics",
-           "tilts_and_rotation", "triangulate"]
+           "initial_models", "initial_poses", "regularise", "result_weight", "simulate_centre_detections",
+           "spine_statistics", "tilts_and_rotation", "triangulate"]

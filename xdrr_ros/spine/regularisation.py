@@ -2,9 +2,11 @@
 """Regularisation after registration: the spine model fitted to all registered landmarks, weighted by each
 vertebra's confidence, so a failed or low-confidence vertebra is pulled to where its neighbours say it is.
 
-Confidence weight q (:func:`confidence_weight`), an inverse error variance: a registration's confidence c
-(OK or LOW_CONFIDENCE) maps to the landmark RMS error r(c) that registrations of that confidence had on the
-validation variants (:data:`LANDMARK_RMS_BY_CONFIDENCE`), and ``q = min(1, (sqrt(3) sigma_landmark / r(c))^2)``
+Confidence weight q (:func:`confidence_weight`), an inverse error variance: a registration's NCC confidence
+c (OK or LOW_CONFIDENCE; the worse view's raw NCC, :func:`~xdrr_ros.registration.result.confidence_from_ncc`,
+whatever rule decided the status: a calibrated confidence is P(error < 2 mm), which does not rank poor fits)
+maps to the landmark RMS error r(c) that registrations of that NCC confidence had on the validation variants
+(:data:`LANDMARK_RMS_BY_CONFIDENCE`), and ``q = min(1, (sqrt(3) sigma_landmark / r(c))^2)``
 (a confident fit, landmark SD ``sigma_landmark`` = 0.5 mm per axis, weighs 1); FAILED -> 1e-3, SKIPPED -> 0
 (prior only). The body-centre detections that started the pipeline, when
 given, are a second observation of each vertebra (SD = the detector's, 2 mm by default): a confident
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..anatomy.vertebra import VertebraModel
-from ..registration.result import RegistrationStatus
+from ..registration.result import RegistrationStatus, confidence_from_ncc
 from .fit import fit_spine
 from .initialisation import DEFAULT_DETECTION_SD_MM
 
@@ -42,28 +44,34 @@ class Regularisation:
                 "robust_weights": self.robust_weights}
 
 
-# (median confidence, landmark RMS error mm) of registered vertebrae per confidence bin, on the validation
-# variants 200-201 with translated and oracle targets (56 fits each; 3, 22, 7, 24 per bin, none in 0.7-0.8):
-# `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 04:37, the translator weights of 04:30 and
-# the failure calibration made with them).
-LANDMARK_RMS_BY_CONFIDENCE = ((0.74, 8.88), (0.87, 3.87), (0.93, 2.34), (0.96, 0.87))
+# (median NCC confidence, landmark RMS error mm) of registered vertebrae per NCC-confidence bin, on the
+# validation variants 200-201 with translated and oracle targets (56 fits each; 2, 23, 7, 24 per bin, none
+# below 0.7): `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 06:11, the translator
+# weights of 04:30 on the radiographs with the bone slope of 06:00, phantom.xray.BONE_SLOPE).
+LANDMARK_RMS_BY_CONFIDENCE = ((0.76, 9.27), (0.87, 3.71), (0.93, 2.03), (0.96, 0.87))
 SIGMA_LANDMARK_MM = 0.5
 
 
-def expected_landmark_rms_mm(confidence):
-    """Landmark RMS error (mm) expected of a registration of this confidence: the table
+def expected_landmark_rms_mm(ncc_confidence):
+    """Landmark RMS error (mm) expected of a registration of this NCC confidence: the table
     :data:`LANDMARK_RMS_BY_CONFIDENCE` interpolated log-linearly, constant beyond its ends."""
     c, r = np.array(LANDMARK_RMS_BY_CONFIDENCE).T
-    return float(np.exp(np.interp(float(confidence), c, np.log(r))))
+    return float(np.exp(np.interp(float(ncc_confidence), c, np.log(r))))
 
 
-def confidence_weight(status, confidence):
-    """Data weight of a registered vertebra (module doc), relative to the landmark SD
-    :data:`SIGMA_LANDMARK_MM` that :func:`regularise` fits with."""
+def confidence_weight(status, ncc_confidence):
+    """Data weight of a registered vertebra from its status and NCC confidence (module doc), relative to the
+    landmark SD :data:`SIGMA_LANDMARK_MM` that :func:`regularise` fits with."""
     status = RegistrationStatus(int(status))
     if status in (RegistrationStatus.OK, RegistrationStatus.LOW_CONFIDENCE):
-        return min(1.0, 3.0 * SIGMA_LANDMARK_MM ** 2 / expected_landmark_rms_mm(confidence) ** 2)
+        return min(1.0, 3.0 * SIGMA_LANDMARK_MM ** 2 / expected_landmark_rms_mm(ncc_confidence) ** 2)
     return {RegistrationStatus.FAILED: 1e-3, RegistrationStatus.SKIPPED: 0.0}[status]
+
+
+def result_weight(result):
+    """:func:`confidence_weight` of a :class:`~xdrr_ros.registration.result.RegistrationResult`: its status
+    and its NCC confidence (not its ``confidence``, which a calibration makes P(error < 2 mm))."""
+    return confidence_weight(result.status, confidence_from_ncc(result.ncc_per_view))
 
 
 def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", centres=None,

@@ -12,7 +12,7 @@ import time
 from dataclasses import replace
 
 from ..anatomy.vertebra import VertebraModel
-from .regularisation import confidence_weight, regularise
+from .regularisation import regularise, result_weight
 
 # rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart; population 8, coarse to fine: the
 # coarse mesh on patches averaged 2 x 2 (stopped at 4 x the tolerances), then at full resolution (stopped at
@@ -51,7 +51,7 @@ def update_spine(stats, registrar, last, targets, seed=0):
     t = time.perf_counter()
     models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
                                 last[lv].shape_coefficients) for lv in results}
-    weights = {lv: confidence_weight(r.status, r.confidence) for lv, r in results.items()}
+    weights = {lv: result_weight(r) for lv, r in results.items()}
     reg = regularise(stats, models, weights)
     sec["regularisation"] = time.perf_counter() - t
     return reg.models, results, reg, sec

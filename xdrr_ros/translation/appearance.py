@@ -8,7 +8,8 @@ soft tissue) and ``bone`` = the integral of mu_w max(HU, 0) / 1000 (the part abo
 (:class:`AppearanceRanges`, all uniform unless said):
 
 * line integral ``L = soft_scale * soft + bone_scale * bone`` (soft-tissue thickness, the HU -> mu slope of
-  bone), primary ``exp(-L)``;
+  bone: 0.8-1.7 spans effective energies from above the CT's to about 50 keV, around the phantom's standard
+  1.22 at 60 keV, :data:`xdrr_ros.phantom.xray.BONE_SLOPE`), primary ``exp(-L)``;
 * scatter: a Gaussian-blurred fraction of the primary added (fraction, sigma in patch pixels);
 * Poisson noise with a log-uniform photon count per pixel;
 * detector / focal-spot blur (Gaussian sigma);

@@ -108,8 +108,11 @@ class VariantData:
     context: dict = field(default_factory=dict)  # {view name: (soft, bone)} without the vertebrae (context_data)
 
     def line_integral(self, view):
-        """The physical line integral (H, W) float32 of ``view`` (soft + bone)."""
-        return self.soft[view].astype(np.float32) + self.bone[view].astype(np.float32)
+        """The physical line integral (H, W) float32 of ``view``: soft + :data:`~xdrr_ros.phantom.xray.BONE_SLOPE`
+        x bone (the same attenuation as :func:`~xdrr_ros.phantom.xray.hu_to_mu`)."""
+        from ..phantom.xray import BONE_SLOPE
+
+        return self.soft[view].astype(np.float32) + np.float32(BONE_SLOPE) * self.bone[view].astype(np.float32)
 
 
 def _ct_stamp():
@@ -135,10 +138,9 @@ def build_variant_data(seed, size=DETECTOR_SIZE):
 
 def soft_bone_integrals(hu, affine, views):
     """({view: soft}, {view: bone}) float16 line integrals of a HU volume (module doc of :mod:`.appearance`)."""
-    from ..phantom.xray import MU_WATER_PER_MM, line_integrals
+    from ..phantom.xray import line_integrals, soft_bone_mu
 
-    soft_mu = (MU_WATER_PER_MM * (1.0 + np.minimum(hu, 0.0) / 1000.0)).astype(np.float32)
-    bone_mu = (MU_WATER_PER_MM * np.maximum(hu, 0.0) / 1000.0).astype(np.float32)
+    soft_mu, bone_mu = soft_bone_mu(hu)
     soft = {n: line_integrals(soft_mu, affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
     bone = {n: line_integrals(bone_mu, affine, views[n]).astype(np.float16) for n in VIEW_NAMES}
     return soft, bone
