@@ -105,6 +105,20 @@ def test_pair_sampler_pairs_input_and_target_under_augmentation():
         assert np.linalg.norm(sup - _peak(y[1])) > 10 and np.linalg.norm(inf - _peak(y[1])) > 10
 
 
+def test_mirror_augmentation_mirrors_input_and_target_alike():
+    view = _view()
+    models = {lv: _model(lv, z) for lv, z in (("T7", 30.0), ("T8", 0.0), ("T9", -30.0))}
+    dot = _dot_image(view, models["T8"].pose[:3, 3] + [8.0, 0.0, 0.0])   # off the patch's vertical axis
+    data = VariantData(0, {"pa": view}, {}, {}, models)
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0, endplate_deg=0.0)
+    x, y = PairSampler([data], "pa", ["T8"], SIZE, still).pair(0, "T8", np.random.default_rng(1), display=dot)
+    xm, ym = PairSampler([data], "pa", ["T8"], SIZE, replace(still, mirror=1.0)).pair(
+        0, "T8", np.random.default_rng(1), display=dot)
+    np.testing.assert_allclose(xm, x[..., ::-1], atol=1e-6)
+    np.testing.assert_allclose(ym, y[..., ::-1], atol=1e-6)
+    assert abs(_peak(xm[0])[0] - _peak(x[0])[0]) > 5        # the dot did move: it is off the mirror axis
+
+
 @pytest.mark.parametrize("align", [True, False])
 def test_pair_sampler_crops_with_its_alignment(align):
     """Without augmentation the sampler's crop is exactly the vertebra's patch transform of its alignment

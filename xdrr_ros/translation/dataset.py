@@ -58,12 +58,14 @@ def training_seeds(n=len(TRAIN_SEEDS)):
 
 @dataclass(frozen=True)
 class Augmentation:
-    """The paper's augmentation ranges (Sec. III.C)."""
+    """The paper's augmentation ranges (Sec. III.C); ``mirror``: probability of mirroring a pair left-right
+    in the patch (not the paper's; off by default)."""
 
     shift_mm: float = 5.0
     scale: tuple = (0.9, 1.1)
     rotation_deg: float = 20.0
     endplate_deg: float = 5.0
+    mirror: float = 0.0
 
 
 NO_AUGMENTATION = Augmentation(0.0, (1.0, 1.0), 0.0, 0.0)
@@ -328,6 +330,8 @@ class PairSampler:
             e = self.augmentation.endplate_deg
             h = endplate_homography(self.size, rng.uniform(-e, e), rng.uniform(-e, e))
             xray, target = warp_patch(xray, h), warp_patch(target, h)
+        if self.augmentation.mirror > 0 and rng.uniform() < self.augmentation.mirror:
+            xray, target = np.ascontiguousarray(xray[..., ::-1]), np.ascontiguousarray(target[..., ::-1])
         return normalise_patch(xray)[None], target
 
     def batch(self, n):

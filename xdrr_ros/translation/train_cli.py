@@ -38,6 +38,8 @@ def add_arguments(parser):
                         help="move everything but the vertebrae (ribs, organs, soft tissue) by up to +- this "
                              "many mm per patch axis against the spine in training inputs, so that a level "
                              "cannot be placed by its surroundings (default 0: off)")
+    parser.add_argument("--mirror", type=check.real(0.0, 1.0), default=0.0,
+                        help="probability of mirroring a training pair left-right in the patch (default 0: off)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
@@ -88,7 +90,7 @@ def run(args):
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
-    augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm)
+    augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm, mirror=args.mirror)
     align = args.crop_alignment == "vertebra"
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
                              render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm)
@@ -106,7 +108,7 @@ def run(args):
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
-                "context_shift_mm": args.context_shift_mm,
+                "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
