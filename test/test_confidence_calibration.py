@@ -159,7 +159,7 @@ def test_the_pipeline_has_its_own_non_rigid_calibration():
     assert not load_calibration().applies_to("NCC", "nonrigid")
     assert "--mode nonrigid" in cal.provenance["command"] and not set(cal.provenance["test_variants"]) & set(
         cal.provenance["calibration_variants"])
-    perfect = fit_features([0.99, 0.99], [0.99, 0.99], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 6.0, 11.0)
+    perfect = fit_features([0.99, 0.99], [0.998, 0.997], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 6.0, 11.0)
     wrong = fit_features([0.6, 0.7], [0.7, 0.75], [7.0, 3.0, -2.0, 12.0, 4.0, 1.0], True, True, 6.0, 11.0)
     assert cal.ok(perfect) and not cal.ok(wrong)
     cfg = pipeline_config()
