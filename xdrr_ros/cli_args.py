@@ -191,8 +191,9 @@ def input_path(kind: str = "any"):
 def add_validation_flag(parser):
     """``--validation``: run an experiment on the translator's validation variants (model selection)."""
     parser.add_argument("--validation", action="store_true",
-                        help="the translator's validation variants (seeds 200-201: model selection, never trained "
-                             "or evaluated on) instead of the evaluation variants of --seed; --variants at most 2")
+                        help="the translator's validation variants (translation.dataset.VALIDATION_SEEDS: model "
+                             "selection, never trained or evaluated on) instead of the evaluation variants of --seed; "
+                             "--variants at most their number")
 
 
 def check_validation_variants(args):
@@ -200,4 +201,5 @@ def check_validation_variants(args):
     from .translation.dataset import VALIDATION_SEEDS
 
     if args.validation and args.variants > len(VALIDATION_SEEDS):
-        raise UsageError(f"--validation has {len(VALIDATION_SEEDS)} variants; --variants {args.variants} asks for more")
+        raise UsageError(f"--validation has {len(VALIDATION_SEEDS)} variants (seeds "
+                         f"{', '.join(map(str, VALIDATION_SEEDS))}); --variants {args.variants} asks for more")
