@@ -175,7 +175,13 @@ def test_registration_sheds_load_and_counts_every_pair(pipeline):
     gates["registration"].open.clear()
     _send_at_rate(source, ex, T0)
     assert gates["registration"].held.is_set()
-    assert spin_until(ex, lambda: translator.idle(), 30.0)
+    # every pair accounted for by the translator (a set still in DDS or its synchroniser is not idle work yet)
+
+    def translator_done():
+        c = translator.load_counts()
+        return translator.idle() and c["pairs_seen"] == PAIRS and c["in_flight"] == 0
+
+    assert spin_until(ex, translator_done, 30.0)
     t_now = translator.load_counts()
     assert spin_until(ex, lambda: registration.load_counts()["pairs_seen"] == t_now["pairs_done"], 30.0)
     gates["registration"].open.set()
