@@ -11,7 +11,7 @@ from xdrr_ros.evaluation import failure_detection as fd
 from xdrr_ros.evaluation.synthetic import synthetic_vertebra, world_pose
 from xdrr_ros.geometry.pose import pose_vector_to_matrix
 from xdrr_ros.registration import RegistrationConfig, RegistrationStatus, add_registration_object, register
-from xdrr_ros.registration.calibration import (FEATURES, SHIPPED_CALIBRATION, CalibrationError,
+from xdrr_ros.registration.calibration import (FEATURES, SHIPPED_CALIBRATIONS, CalibrationError,
                                                ConfidenceCalibration, fit_calibration, fit_features, isotonic,
                                                load_calibration, ok_threshold, smoothed)
 from xdrr_ros.registration.result import classify_calibrated
@@ -141,7 +141,7 @@ def test_register_applies_a_matching_calibration_only(scene):
 
 def test_shipped_calibration_trusts_a_perfect_fit_and_not_a_wrong_one():
     cal = load_calibration()
-    assert cal.applies_to("NCC", "rigid") and SHIPPED_CALIBRATION.is_file()
+    assert cal.applies_to("NCC", "rigid") and SHIPPED_CALIBRATIONS["rigid"].is_file()
     assert cal.provenance["test_variants"] and not set(cal.provenance["test_variants"]) & set(
         cal.provenance["calibration_variants"])
     perfect = fit_features([0.99, 0.99], [0.99, 0.99], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 5.0, 10.0)
@@ -151,10 +151,10 @@ def test_shipped_calibration_trusts_a_perfect_fit_and_not_a_wrong_one():
 
 def test_the_pipeline_has_its_own_non_rigid_calibration():
     from xdrr_ros.evaluation.pipeline import pipeline_config
-    from xdrr_ros.registration.calibration import SHIPPED_CALIBRATIONS
 
     cal = load_calibration(mode="nonrigid")
-    assert SHIPPED_CALIBRATIONS["nonrigid"].is_file() and SHIPPED_CALIBRATIONS["nonrigid"] != SHIPPED_CALIBRATION
+    shipped = SHIPPED_CALIBRATIONS
+    assert shipped["nonrigid"].is_file() and shipped["nonrigid"] != shipped["rigid"]
     assert cal.applies_to("NCC", "nonrigid") and not cal.applies_to("NCC", "rigid")
     assert not load_calibration().applies_to("NCC", "nonrigid")
     assert "--mode nonrigid" in cal.provenance["command"] and not set(cal.provenance["test_variants"]) & set(

@@ -53,6 +53,20 @@ def _crop_targets(condition, translator, oracle, displays, views, model, truth):
                           oracle)[model.label]
 
 
+def _neighbour(order, level):
+    """The level whose patch the ``wrong_vertebra`` fault delivers: the cranial neighbour (caudal for the first)."""
+    i = order.index(level)
+    return order[i - 1] if i > 0 else order[i + 1]
+
+
+def _fault_inputs(crop, init, gt, near, other, faults):
+    """(patch views, targets, the neighbour's crop or None, the shifted crop or None) for :func:`faulty_target`:
+    ``crop(model, truth)`` about ``init`` (truth ``gt``), about ``near`` (the neighbour ``other``) and about
+    ``init`` moved :data:`SHIFT_MM`, the last two only when their fault is asked for."""
+    return (*crop(init, gt), crop(near, other) if "wrong_vertebra" in faults else None,
+            crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
+
+
 def _shifted(model, mm):
     """The model moved ``mm`` along the world's cranial axis."""
     from dataclasses import replace
@@ -96,19 +110,16 @@ def _variant_cases(d, translator, oracle, registrar, levels, starts, conditions,
         gt = d.models[lv]
         name = f"{d.seed}/{lv}"
         registrar.add_model(name, gt.mesh, gt.landmarks_local)
-        i = order.index(lv)
-        other = d.models[order[i - 1] if i > 0 else order[i + 1]]
+        other = d.models[_neighbour(order, lv)]
         for k, dv in enumerate(starts):
             init = VertebraModel(lv, gt.mesh, gt.landmarks_local, gt.pose @ pose_vector_to_matrix(dv))
             near = VertebraModel(lv, other.mesh, other.landmarks_local, other.pose @ pose_vector_to_matrix(dv))
-            rng = np.random.default_rng([seed, d.seed, i, k])
+            rng = np.random.default_rng([seed, d.seed, order.index(lv), k])
             for condition in conditions:
                 crop = lambda m, t: _crop_targets(condition, translator, oracle, displays, d.views, m, t)  # noqa: E731
-                pviews, images = crop(init, gt)
-                neighbour = crop(near, other) if "wrong_vertebra" in faults else None
-                shifted = crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None
+                inputs = _fault_inputs(crop, init, gt, near, other, faults)
                 for fault in faults:
-                    pv, tg = faulty_target(fault, pviews, images, rng, neighbour, shifted)
+                    pv, tg = faulty_target(fault, *inputs[:2], rng, *inputs[2:])
                     res = registrar.register(name, pv, np.asarray(tg, np.float32), init.pose, seed=seed * 1000 + k)
                     rows.append(_row(res, registrar.config, gt.landmarks_world(), d.seed, lv, k, condition, fault))
         registrar.remove_model(name)
@@ -150,13 +161,9 @@ def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults
 
             inputs = {}
             for lv in levels:
-                i = order.index(lv)
-                other = order[i - 1] if i > 0 else order[i + 1]
-                init, gt = initial[lv], d.models[lv]
-                inputs[lv] = (*crop(init, gt),
-                              crop(replace(initial[other], label=lv), d.models[other]) if "wrong_vertebra" in faults
-                              else None,
-                              crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
+                other = _neighbour(order, lv)
+                inputs[lv] = _fault_inputs(crop, initial[lv], d.models[lv], replace(initial[other], label=lv),
+                                           d.models[other], faults)
             for fault in faults:
                 tasks = []
                 for lv in levels:
@@ -168,15 +175,20 @@ def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults
     return rows
 
 
-def run_pipeline_cases(seeds, levels, trials, seed, workers=1, conditions=CONDITIONS, faults=FAULTS, progress=print):
-    """Rows for every variant seed in the non-rigid set-up (see module doc), ``levels`` None: every level of the
-    spine; the pipeline's registration (:func:`~xdrr_ros.evaluation.pipeline.build_setup`, NCC, no restarts, no
-    calibration: the raw rule) over ``workers`` processes."""
+def run_pipeline_cases(seeds, levels, trials, seed, translator, workers=1, conditions=CONDITIONS, faults=FAULTS,
+                       progress=print):
+    """Rows for every variant seed in the non-rigid set-up (see module doc) with ``translator`` (as
+    :func:`run_cases`), ``levels`` None: every level of the spine; the pipeline's registration
+    (:func:`~xdrr_ros.evaluation.pipeline.build_setup`, NCC, no restarts, no calibration: the raw rule) over
+    ``workers`` processes."""
+    from dataclasses import replace
+
     from ..drr.renderer import MeshDRRRenderer
     from ..translation import dataset as ds
     from .pipeline import build_setup, pipeline_config
 
-    setup = build_setup(pipeline_config(calibrated=False, seed=seed), workers=workers)
+    setup = replace(build_setup(pipeline_config(calibrated=False, seed=seed), workers=workers, targets="oracle"),
+                    translator=translator)
     oracle = MeshDRRRenderer()
     rows = []
     try:

@@ -99,8 +99,8 @@ def run(args):
         test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator)
     else:
         workers = args.workers or default_workers()
-        cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, workers)
-        test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, workers)
+        cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator, workers)
+        test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, translator, workers)
     weights = {v: translator.metadata[v].get("exported") for v in translator.metadata}
     named = ("seed", "calibration_seed", "variants", "trials", "levels", "mode", "max_false_ok")
     provenance = {"command": "xdrr evaluate failures " + " ".join(

@@ -31,7 +31,6 @@ SMOOTH_SIGMA_PX = 2.0
 SCORE_FEATURE = "smoothed_ncc_min"
 SHIPPED_CALIBRATIONS = {"rigid": pathlib.Path(__file__).with_name("calibration.json"),
                         "nonrigid": pathlib.Path(__file__).with_name("calibration_nonrigid.json")}
-SHIPPED_CALIBRATION = SHIPPED_CALIBRATIONS["rigid"]
 
 
 class CalibrationError(ValueError):
