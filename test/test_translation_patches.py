@@ -184,3 +184,19 @@ def test_normalise_patch_conventions():
     np.testing.assert_allclose(normalise_patch(65535 * img), z, atol=1e-4)         # any scale / encoding
     np.testing.assert_allclose(normalise_patch(1.0 - img, bone_bright=False), z, atol=1e-4)
     assert not normalise_patch(np.full((8, 8), 3.0)).any()
+
+
+def test_input_high_pass_removes_the_large_scale_background():
+    """High-passed, small bone-like bumps on a broad soft-tissue layout (a ramp and a wide hump) look as the
+    bumps alone do away from the border (correlation); without it the layout dominates."""
+    yy, xx = np.mgrid[0:128, 0:128].astype(np.float32)
+    rng = np.random.default_rng(4)
+    bumps = sum(np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * 2.0 ** 2)) for cx, cy in rng.uniform(24, 104, (12, 2)))
+    layout = 0.05 * xx + 20.0 * np.exp(-((xx - 40) ** 2 + (yy - 90) ** 2) / (2 * 150.0 ** 2))
+
+    def inner_correlation(sigma):
+        a, b = (normalise_patch(img, highpass_sigma_px=sigma)[24:-24, 24:-24].ravel()
+                for img in (bumps, bumps + layout))
+        return np.corrcoef(a, b)[0, 1]
+
+    assert inner_correlation(6.0) > 0.99 and inner_correlation(0.0) < 0.5

@@ -46,7 +46,7 @@ def test_shipped_weights_crop_upright_vertebrae(translator):
     model = ct_vertebra_models(["T8"])["T8"]
     view = biplanar_views()["lat"]
     image = np.zeros((view.height, view.width), np.float32)
-    _, a = translator.crops(image, view, {"T8": model})["T8"]
+    _, a = translator.crops(image, "lat", view, {"T8": model})["T8"]
     np.testing.assert_allclose(a, vertebra_patch_transform(view, model, translator.size, align=True)[0])
     assert not np.allclose(a, vertebra_patch_transform(view, model, translator.size)[0])
 
@@ -109,3 +109,27 @@ def test_views_whose_weights_disagree_are_refused(tmp_path, field, pa, lat):
     with pytest.raises(TranslatorWeightsError, match=f"views 'pa' .*'lat' .*disagree on {field}"):
         Translator(weights_dir=tmp_path)
     assert Translator(views=("lat",), weights_dir=tmp_path).metadata["lat"][field] == lat
+
+
+def test_each_view_is_fed_the_input_high_pass_its_weights_were_trained_with(tmp_path):
+    """Weights trained with ``--input-highpass`` record its sigma; the translator applies it to that view's crops
+    (weights without the field get none)."""
+    from xdrr_ros.phantom.geometry import biplanar_views
+    from xdrr_ros.phantom.models import ct_vertebra_models
+    from xdrr_ros.translation.appearance import normalise_patch
+    from xdrr_ros.translation.networks import UNetGenerator
+    from xdrr_ros.translation.patches import crop_patch
+    from xdrr_ros.translation.translator import export_weights
+
+    for view, extra in (("pa", {"input_highpass_px": 6.0}), ("lat", {})):
+        export_weights(UNetGenerator(ngf=2, depth=5), view, weights_path(view, tmp_path),
+                       {"patch_size": 32, "crop_alignment": "vertebra", **extra})
+    translator = Translator(weights_dir=tmp_path)
+    assert translator.highpass_px == {"pa": 6.0, "lat": 0.0}
+    model = ct_vertebra_models(["T8"])["T8"]
+    views = biplanar_views()
+    for name, sigma in translator.highpass_px.items():
+        view = views[name]
+        image = np.random.default_rng(2).uniform(0, 1, (view.height, view.width)).astype(np.float32)
+        x, a = translator.crops(image, name, view, {"T8": model})["T8"]
+        np.testing.assert_array_equal(x, normalise_patch(crop_patch(image, a, 32), True, sigma))

@@ -9,8 +9,10 @@ same starts for every metric and target); the patch is cropped about the *displa
 Targets: ``xray`` (the z-scored X-ray patch) or ``translated`` (the translator's middle channel; with
 ``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes). The model
 registered is the variant's ground-truth mesh (the paper's experiment isolates the target's effect; the
-pipeline experiment never uses it). Error: RMS 3D landmark distance; ``success_rate``: share < 2 mm;
-``ok_above_2mm``: trials reported OK although their error is >= 2 mm (must be 0).
+pipeline experiment never uses it). Statuses as the registration node decides them: NCC fits by the shipped
+rigid calibration (``registration/calibration.json``), the other metrics by the raw rule. Error: RMS 3D
+landmark distance; ``success_rate``: share < 2 mm; ``ok_above_2mm``: trials reported OK although their error
+is >= 2 mm (must be 0).
 """
 from __future__ import annotations
 
@@ -59,6 +61,7 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
     from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
     from ..registration import RegistrationConfig, VertebraRegistrar
+    from ..registration.calibration import load_calibration
     from ..translation import dataset as ds
     from ..translation.translator import Translator
 
@@ -66,7 +69,7 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
     levels = list(levels or ds.HELD_OUT_LEVELS)
     data = ds.load_variants(ds.case_seeds(seed, variants, validation))
     starts = random_starts(trials, seed)
-    registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, calibration=load_calibration()))
     per_trial = []
     t0 = time.perf_counter()
     for d in data:
@@ -113,6 +116,7 @@ def _document(per_trial, levels, metrics, targets, trials, seed, seeds, uncertai
         "experiment": "paper Table III: X-ray vs translated DRR target (rigid, landmark RMS)",
         "variant_seeds": seeds, "levels": levels, "metrics": list(metrics), "trials": trials, "seed": seed,
         "uncertainty_passes": uncertainty, "success_threshold_mm": SUCCESS_MM, "rows": rows,
+        "status_rule": "NCC: the shipped rigid calibration; other metrics: the raw rule",
         "targets": list(targets),
         "mean_rms_mm": {t: {m: float(np.mean([r["rms_mm"] for r in sel(t, m)])) for m in metrics} for t in targets},
         "success_rate": {t: {m: float(np.mean([r["rms_mm"] < SUCCESS_MM for r in sel(t, m)])) for m in metrics}

@@ -19,9 +19,11 @@ soft tissue) and ``bone`` = the integral of mu_w max(HU, 0) / 1000 (the part abo
 * windowing between random low / high percentiles, clipped, and a gamma.
 
 Every display convention then goes through :func:`normalise_patch`, the network's input normalisation:
-bone bright (an image whose convention is bone dark is negated first, ``bone_bright=False``), then z-scored
-over the patch (mean 0, SD 1; a flat patch gives zeros) and clipped to +-``CLIP_SD``. Z-scoring makes the
-result independent of the image's offset and scale (8/16-bit, float, any window).
+bone bright (an image whose convention is bone dark is negated first, ``bone_bright=False``), optionally
+high-passed (the patch minus its Gaussian blur of ``highpass_sigma_px``, mirrored at the border: the weights'
+``input_highpass_px``; 0 = off), then z-scored over the patch (mean 0, SD 1; a flat patch gives zeros) and
+clipped to +-``CLIP_SD``. Z-scoring makes the result independent of the image's offset and scale (8/16-bit,
+float, any window).
 """
 from __future__ import annotations
 
@@ -32,11 +34,14 @@ import numpy as np
 CLIP_SD = 5.0
 
 
-def normalise_patch(patch, bone_bright=True):
-    """Network input from an X-ray patch of any display convention -> float32, z-scored, clipped."""
+def normalise_patch(patch, bone_bright=True, highpass_sigma_px=0.0):
+    """Network input from an X-ray patch (H, W) of any display convention -> float32, optionally high-passed,
+    z-scored, clipped."""
     x = np.asarray(patch, np.float32)
     if not bone_bright:
         x = -x
+    if highpass_sigma_px > 0:
+        x = x - _blur(x, highpass_sigma_px)
     mean = x.mean(axis=(-2, -1), keepdims=True)
     sd = x.std(axis=(-2, -1), keepdims=True)
     z = np.where(sd > 1e-6, (x - mean) / np.maximum(sd, 1e-6), 0.0)

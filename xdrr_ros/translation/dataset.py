@@ -258,12 +258,13 @@ class PairSampler:
     in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
-                 appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0):
+                 appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0,
+                 highpass_px=0.0):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
         self.augmentation, self.appearance, self.align = augmentation, appearance, bool(align)
-        self.context_shift_mm = float(context_shift_mm)
+        self.context_shift_mm, self.highpass_px = float(context_shift_mm), float(highpass_px)
         if self.context_shift_mm > 0 and not all(d.context for d in self.variants):
             raise ValueError("context_shift_mm needs variants loaded with their context (load_variants(context=True))")
         self.rng = np.random.default_rng(seed)
@@ -332,7 +333,7 @@ class PairSampler:
             xray, target = warp_patch(xray, h), warp_patch(target, h)
         if self.augmentation.mirror > 0 and rng.uniform() < self.augmentation.mirror:
             xray, target = np.ascontiguousarray(xray[..., ::-1]), np.ascontiguousarray(target[..., ::-1])
-        return normalise_patch(xray)[None], target
+        return normalise_patch(xray, highpass_sigma_px=self.highpass_px)[None], target
 
     def batch(self, n):
         """(inputs (n, 1, S, S), targets (n, 3, S, S)) drawn with the sampler's generator."""
@@ -341,13 +342,13 @@ class PairSampler:
         return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 
-def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True):
+def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True, highpass_px=0.0):
     """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
     the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
-    augmentation; ``align``: the crops' alignment (the weights' ``crop_alignment``). Returns (inputs
+    augmentation; ``align`` / ``highpass_px``: the weights' ``crop_alignment`` / ``input_highpass_px``. Returns (inputs
     (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
     sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed,
-                          align=align)
+                          align=align, highpass_px=highpass_px)
     rng = np.random.default_rng([seed, 17])
     displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
     pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]

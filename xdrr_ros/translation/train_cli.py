@@ -40,6 +40,9 @@ def add_arguments(parser):
                              "cannot be placed by its surroundings (default 0: off)")
     parser.add_argument("--mirror", type=check.real(0.0, 1.0), default=0.0,
                         help="probability of mirroring a training pair left-right in the patch (default 0: off)")
+    parser.add_argument("--input-highpass", type=check.real(0.0, 64.0), default=0.0, metavar="PX",
+                        help="high-pass the network input: subtract its Gaussian blur of this sigma in patch pixels "
+                             "before z-scoring, so the large-scale soft-tissue layout is gone (default 0: off)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
@@ -93,8 +96,10 @@ def run(args):
     augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm, mirror=args.mirror)
     align = args.crop_alignment == "vertebra"
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
-                             render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm)
-    val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align)
+                             render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm,
+                             highpass_px=args.input_highpass)
+    val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align,
+                                     highpass_px=args.input_highpass)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
     run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
@@ -110,6 +115,7 @@ def run(args):
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
                 "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
+                "input_highpass_px": args.input_highpass,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),

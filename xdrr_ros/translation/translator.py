@@ -104,6 +104,8 @@ class Translator:
         self.dilation = float(self._shared("dilation", DEFAULT_DILATION))
         #: crops turned upright along each vertebra's projected axis (weights' ``crop_alignment``)
         self.align = self._shared("crop_alignment", "image") == "vertebra"
+        #: per view, the sigma (patch px) of the input high-pass the weights were trained with (0: none)
+        self.highpass_px = {v: float(meta.get("input_highpass_px", 0.0)) for v, meta in self.metadata.items()}
 
     def _shared(self, field, default):
         """The value of metadata ``field`` (``default`` where absent) that every view's weights agree on;
@@ -119,12 +121,13 @@ class Translator:
         crop alignment)."""
         return vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)[0]
 
-    def crops(self, image, view, models, bone_bright=True):
-        """{label: (normalised input (S, S), A)} for the models (world poses) in one view."""
+    def crops(self, image, view_name, view, models, bone_bright=True):
+        """{label: (normalised input (S, S), A)} for the models (world poses) in view ``view_name``."""
         out = {}
         for label, model in models.items():
             a = self.crop_transform(view, model)
-            out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright), a)
+            out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright, self.highpass_px[view_name]),
+                          a)
         return out
 
     def run_network(self, view_name, inputs, uncertainty_passes=0, seed=0):
@@ -154,7 +157,7 @@ class Translator:
         if view_name not in self.generators:
             raise TranslatorWeightsError(f"this translator has no weights for view '{view_name}' "
                                          f"(loaded: {sorted(self.generators)})")
-        crops = self.crops(image, view, models, bone_bright)
+        crops = self.crops(image, view_name, view, models, bone_bright)
         if not crops:
             return {}
         labels = list(crops)
