@@ -27,12 +27,17 @@ def _run(folder, iterations):
 
 
 def test_resumed_training_equals_an_uninterrupted_run(tmp_path):
+    from xdrr_ros.translation.train_cli import _checkpoint_iteration
+
     straight = _run(tmp_path / "straight", 4)
+    assert _checkpoint_iteration(tmp_path / "resumed") is None
     _run(tmp_path / "resumed", 2)
+    assert _checkpoint_iteration(tmp_path / "resumed") == 2   # what the exported metadata records
     resumed = _run(tmp_path / "resumed", 4)                   # continues from the checkpoint at iteration 2
     a = json.loads((straight / "history.json").read_text())["history"]
     b = json.loads((resumed / "history.json").read_text())["history"]
     assert [h["iteration"] for h in a] == [h["iteration"] for h in b] == [2, 4]
+    assert b[1]["seconds"] >= b[0]["seconds"]                 # wall time counts over both sessions
     for key in ("train_l1_mm", "val_l1_mm", "gan_g", "gan_d"):
         np.testing.assert_allclose([h[key] for h in a], [h[key] for h in b], rtol=1e-6)
     for name in ("best.pt", "checkpoint.pt", "loss_curve.png"):

@@ -45,10 +45,10 @@ class Regularisation:
 
 
 # (median NCC confidence, landmark RMS error mm) of registered vertebrae per NCC-confidence bin, on the
-# validation variants 200-201 with translated and oracle targets (56 fits each; 2, 23, 7, 24 per bin, none
-# below 0.7): `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 06:11, the translator
-# weights of 04:30 on the radiographs with the bone slope of 06:00, phantom.xray.BONE_SLOPE).
-LANDMARK_RMS_BY_CONFIDENCE = ((0.76, 9.27), (0.87, 3.71), (0.93, 2.03), (0.96, 0.87))
+# validation variants 200-201 with translated and oracle targets (56 fits each; 1, 23, 8, 24 per bin, none
+# below 0.7): `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 09:27, the high-passed translator
+# weights of 09:23 on the radiographs with the bone slope of 06:00, phantom.xray.BONE_SLOPE).
+LANDMARK_RMS_BY_CONFIDENCE = ((0.73, 9.33), (0.88, 3.61), (0.92, 2.25), (0.96, 0.87))
 SIGMA_LANDMARK_MM = 0.5
 
 

@@ -3,7 +3,8 @@
 
 Any CT with TotalSegmentator-style vertebra labels can be the phantom (``--ct CT.nii.gz --labels
 MASK.nii.gz``; default the bundled CT). The run folder (``--out``, default under the cache dir) holds the
-checkpoint: running the same command again resumes. ``--export PATH`` (or ``--export package``) writes the
+checkpoint: running the same command again resumes (a larger ``--iterations`` continues a finished run; the
+learning rate then decays over the new second half). ``--export PATH`` (or ``--export package``) writes the
 best generator as shipped weights with the split and the command in its metadata.
 """
 from __future__ import annotations
@@ -64,6 +65,16 @@ def _export_path(text):
     return text if text == "package" else check.output_file(text)
 
 
+def _checkpoint_iteration(run_dir):
+    """The iteration of ``run_dir``'s checkpoint, where this run resumes (None: a new run)."""
+    import pathlib
+
+    import torch
+
+    path = pathlib.Path(run_dir) / "checkpoint.pt"
+    return int(torch.load(path, weights_only=False, map_location="cpu")["iteration"]) if path.exists() else None
+
+
 def _validate(args):
     if bool(args.ct) != bool(args.labels):
         raise check.UsageError("--ct and --labels go together")
@@ -101,6 +112,7 @@ def run(args):
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align,
                                      highpass_px=args.input_highpass)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
+    resumed_from = _checkpoint_iteration(out)
     run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
     if args.export:
@@ -115,7 +127,7 @@ def run(args):
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
                 "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
-                "input_highpass_px": args.input_highpass,
+                "input_highpass_px": args.input_highpass, "resumed_from_iteration": resumed_from,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),

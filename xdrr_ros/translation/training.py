@@ -182,7 +182,7 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
         run.g.load_state_dict(init_generator)
     window = []
     bar = tqdm(total=config.iterations, initial=run.iteration, desc=f"train {config.view}", disable=not progress)
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() - (run.history[-1]["seconds"] if run.history else 0.0)   # seconds over all sessions
     while run.iteration < config.iterations:
         run.set_lr(config)
         x, y = sampler.batch(config.batch)
