@@ -102,6 +102,9 @@ def add_arguments(parser):
                         help="translator weights folder (default: the shipped ones)")
     parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
                         help="the translator's middle channel (default) or the ground-truth DRR (diagnostic)")
+    parser.add_argument("--validation", action="store_true",
+                        help="the translator's first validation variant (model selection: never trained or evaluated "
+                             "on) instead of the evaluation variant of --seed")
 
 
 def _errors(models, truth):
@@ -113,10 +116,10 @@ def run(args):
     """Entry point of ``xdrr evaluate update``."""
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..spine.update import UPDATE_SEARCH
-    from ..translation.dataset import evaluation_seeds, standard_display
+    from ..translation.dataset import case_seeds, standard_display
     from .pipeline import build_setup, landmark_stats, load_case, pipeline_config, run_pipeline_once
 
-    seed = evaluation_seeds(args.seed, 1)[0]
+    seed = case_seeds(args.seed, 1, args.validation)[0]
     setup = build_setup(pipeline_config(), args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     with_xray = args.targets == "translator"
     truth, views, displays = load_case(seed, setup.templates, with_xray)
