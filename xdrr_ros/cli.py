@@ -24,6 +24,7 @@ COMMANDS = {
     ("bench", "two-hosts"): ("xdrr_ros.nodes.two_hosts", "benchmark the pipeline over two network namespaces"),
     ("bench", "load"): ("xdrr_ros.nodes.load_bench", "sustained X-ray pairs into the nodes: drops, latency, RSS"),
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
+    ("bench", "translator"): ("xdrr_ros.benchmarks.translator", "benchmark the translator, high-pass on and off"),
     ("bench", "hostile"): ("xdrr_ros.nodes.hostile_bench", "peak memory while the nodes reject hostile input"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
