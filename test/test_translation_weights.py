@@ -127,6 +127,7 @@ def test_each_view_is_fed_the_input_high_pass_its_weights_were_trained_with(tmp_
                        {"patch_size": 32, "crop_alignment": "vertebra", **extra})
     translator = Translator(weights_dir=tmp_path)
     assert translator.highpass_px == {"pa": 6.0, "lat": 0.0}
+    assert translator.pair_settings("pa") == {"align": True, "highpass_px": 6.0}   # Table I's pairs: the same inputs
     model = ct_vertebra_models(["T8"])["T8"]
     views = biplanar_views()
     for name, sigma in translator.highpass_px.items():

@@ -25,8 +25,8 @@ def main():
     data = ds.load_variants(ds.evaluation_seeds(0, 1))
     arrays = {}
     for view in ("pa", "lat"):
-        x, y, keys = ds.fixed_pairs(data, view, ds.HELD_OUT_LEVELS, translator.size, seed=0, align=translator.align,
-                                    highpass_px=translator.highpass_px[view])
+        x, y, keys = ds.fixed_pairs(data, view, ds.HELD_OUT_LEVELS, translator.size, seed=0,
+                                    **translator.pair_settings(view))
         pred, _ = translator.run_network(view, x[:, 0])
         ssim = [patch_scores(p, t, DRR_SCALE_MM)["middle"][0] for p, t in zip(pred, y)]
         print(view, keys, "middle SSIM", np.round(ssim, 4))

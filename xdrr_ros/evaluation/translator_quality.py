@@ -131,8 +131,8 @@ def run_translator_quality(variants=3, seed=0, progress=print, picture=None, vie
            "drr_scale_mm": DRR_SCALE_MM, "weights": translator.metadata}
     examples = []
     for view in translator.generators:
-        x, y, keys = ds.fixed_pairs(data, view, levels, translator.size, seed=seed, align=translator.align,
-                                    highpass_px=translator.highpass_px[view])
+        x, y, keys = ds.fixed_pairs(data, view, levels, translator.size, seed=seed,
+                                    **translator.pair_settings(view))
         pred, _ = translator.run_network(view, x[:, 0])
         doc[view] = {}
         for split in ("heldout", "train"):

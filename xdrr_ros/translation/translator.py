@@ -116,6 +116,11 @@ class Translator:
             raise TranslatorWeightsError(f"the translator weights of views {found} disagree on {field}")
         return next(iter(values.values()))
 
+    def pair_settings(self, view_name):
+        """Keyword arguments of :func:`~xdrr_ros.translation.dataset.fixed_pairs` / ``PairSampler`` that give
+        the inputs this view's weights expect (crop alignment, input high-pass)."""
+        return {"align": self.align, "highpass_px": self.highpass_px[view_name]}
+
     def crop_transform(self, view, model):
         """3x3 full-image -> patch transform of ``model``'s crop in ``view`` (the weights' size, dilation and
         crop alignment)."""
