@@ -53,3 +53,15 @@ def test_position_fidelity_tells_a_faithful_translator_from_a_centre_biased_one(
     assert gain == pytest.approx(0.5, abs=0.01)
     gain, _, (gain_u, gain_v) = position_fidelity([blob(o[0], 0.0) for o in offsets], truth)  # follows u only
     assert gain_u == pytest.approx(1.0, abs=0.01) and abs(gain_v) < 1e-6 and 0.2 < gain < 0.8
+
+
+def test_table3_statuses_are_the_registration_nodes():
+    """Table III's trials are classified as the registration node classifies: NCC fits by the shipped rigid
+    calibration, the other metrics by the raw rule."""
+    from xdrr_ros.evaluation.target_comparison import trial_config
+    from xdrr_ros.registration.calibration import load_calibration
+
+    cfg = trial_config(4)
+    assert cfg.seed == 4 and cfg.mode == "rigid"
+    assert cfg.calibration.score_threshold == load_calibration().score_threshold
+    assert cfg.calibration.applies_to("NCC", "rigid") and not cfg.calibration.applies_to("NGI", "rigid")

@@ -55,13 +55,21 @@ def _targets(translator, displays, views, model, uncertainty):
     return {"xray": (pviews, np.stack(xray), None), "translated": (pviews, np.stack(trans), weights)}
 
 
+def trial_config(seed):
+    """The registration of every trial: the defaults, statuses as the registration node decides them (the
+    shipped rigid calibration for NCC fits, the raw rule for the other metrics)."""
+    from ..registration import RegistrationConfig
+    from ..registration.calibration import load_calibration
+
+    return RegistrationConfig(seed=seed, calibration=load_calibration())
+
+
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
                           targets=TARGETS, progress=print, validation=False):
     """The Table III document (see module doc)."""
     from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
-    from ..registration import RegistrationConfig, VertebraRegistrar
-    from ..registration.calibration import load_calibration
+    from ..registration import VertebraRegistrar
     from ..translation import dataset as ds
     from ..translation.translator import Translator
 
@@ -69,7 +77,7 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
     levels = list(levels or ds.HELD_OUT_LEVELS)
     data = ds.load_variants(ds.case_seeds(seed, variants, validation))
     starts = random_starts(trials, seed)
-    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, calibration=load_calibration()))
+    registrar = VertebraRegistrar(trial_config(seed))
     per_trial = []
     t0 = time.perf_counter()
     for d in data:
