@@ -31,6 +31,8 @@ the calibration variants' cases and measured on the test variants' cases (disjoi
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..registration.calibration import result_features
@@ -59,12 +61,26 @@ def _neighbour(order, level):
     return order[i - 1] if i > 0 else order[i + 1]
 
 
+class FaultInputs(NamedTuple):
+    """What :func:`faulty_target` draws from: the patch views and targets of the true crop, the (views,
+    targets) of the neighbour's crop and of the shifted crop (None unless their fault is asked for)."""
+
+    pviews: list
+    images: np.ndarray
+    neighbour: tuple | None
+    shifted: tuple | None
+
+    def with_fault(self, fault, rng):
+        """:func:`faulty_target` of these inputs."""
+        return faulty_target(fault, self.pviews, self.images, rng, self.neighbour, self.shifted)
+
+
 def _fault_inputs(crop, init, gt, near, other, faults):
-    """(patch views, targets, the neighbour's crop or None, the shifted crop or None) for :func:`faulty_target`:
-    ``crop(model, truth)`` about ``init`` (truth ``gt``), about ``near`` (the neighbour ``other``) and about
-    ``init`` moved :data:`SHIFT_MM`, the last two only when their fault is asked for."""
-    return (*crop(init, gt), crop(near, other) if "wrong_vertebra" in faults else None,
-            crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
+    """:class:`FaultInputs` from ``crop(model, truth)`` about ``init`` (truth ``gt``), about ``near`` (the
+    neighbour ``other``) and about ``init`` moved :data:`SHIFT_MM`, the last two only when their fault is
+    asked for."""
+    return FaultInputs(*crop(init, gt), crop(near, other) if "wrong_vertebra" in faults else None,
+                       crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
 
 
 def _shifted(model, mm):
@@ -119,7 +135,7 @@ def _variant_cases(d, translator, oracle, registrar, levels, starts, conditions,
                 crop = lambda m, t: _crop_targets(condition, translator, oracle, displays, d.views, m, t)  # noqa: E731
                 inputs = _fault_inputs(crop, init, gt, near, other, faults)
                 for fault in faults:
-                    pv, tg = faulty_target(fault, *inputs[:2], rng, *inputs[2:])
+                    pv, tg = inputs.with_fault(fault, rng)
                     res = registrar.register(name, pv, np.asarray(tg, np.float32), init.pose, seed=seed * 1000 + k)
                     rows.append(_row(res, registrar.config, gt.landmarks_world(), d.seed, lv, k, condition, fault))
         registrar.remove_model(name)
@@ -167,7 +183,7 @@ def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults
             for fault in faults:
                 tasks = []
                 for lv in levels:
-                    pv, tg = faulty_target(fault, inputs[lv][0], inputs[lv][1], rng, *inputs[lv][2:])
+                    pv, tg = inputs[lv].with_fault(fault, rng)
                     tasks.append((lv, pv, np.asarray(tg, np.float32), initial[lv].pose))
                 results = setup.registrar.register_all(tasks, seed=trial_seed)
                 rows += [_row(results[lv], cfg, d.models[lv].landmarks_world(), d.seed, lv, k, condition, fault)
