@@ -94,7 +94,6 @@ BAD = [
     ("bag phantom --seed 150 --out {tmp}/bag", "--seed"),     # reserved for training variants
     ("train translator --view pa --train-variants 101 --out {tmp}/run", "--train-variants"),
     ("train translator --view pa --crop-alignment diagonal --out {tmp}/run", "--crop-alignment"),
-    ("train translator --view pa --size 32 --depth 6 --out {tmp}/run", "--depth"),
     ("evaluate failures --seed 1 --calibration-seed 1 --json {tmp}/f.json", "--calibration-seed"),
     ("evaluate failures --levels T4,Q1 --json {tmp}/f.json", "--levels"),
     ("evaluate failures --max-false-ok 0.9 --json {tmp}/f.json", "--max-false-ok"),

@@ -44,43 +44,6 @@ def test_resumed_training_equals_an_uninterrupted_run(tmp_path):
         assert (resumed / name).stat().st_size > 0
 
 
-def test_row_coordinate_channel_is_the_patch_row():
-    """``row_coordinate`` feeds the first convolution the input plus the patch row, -1 (top) to 1 (bottom), the
-    same in every column: the position along the spine in upright crops, none across it."""
-    import torch
-
-    from xdrr_ros.translation.networks import UNetGenerator
-
-    g = UNetGenerator(ngf=2, depth=3, row_coordinate=True)
-    seen = []
-    g.downs[0].register_forward_hook(lambda module, inputs, output: seen.append(inputs[0]))
-    x = torch.randn(2, 1, 16, 16, generator=torch.Generator().manual_seed(0))
-    assert g(x).shape == (2, 3, 16, 16)
-    first = seen[0]
-    assert first.shape == (2, 2, 16, 16)
-    torch.testing.assert_close(first[:, :1], x)
-    torch.testing.assert_close(first[:, 1], torch.linspace(-1, 1, 16)[None, :, None].expand(2, 16, 16))
-
-
-def test_a_shallow_generator_round_trips_through_shipped_weights(tmp_path):
-    """Depth and row coordinate are part of the weights' architecture: the loaded generator computes what the
-    exported one did."""
-    import torch
-
-    from xdrr_ros.translation.networks import UNetGenerator
-    from xdrr_ros.translation.training import make_generator
-    from xdrr_ros.translation.translator import export_weights, load_generator, weights_path
-
-    g = make_generator(TrainConfig(size=64, ngf=2, depth=3, row_coordinate=True)).eval()
-    assert g.config == UNetGenerator(ngf=2, depth=3, row_coordinate=True).config
-    export_weights(g, "pa", weights_path("pa", tmp_path), {"patch_size": 64})
-    loaded, _ = load_generator("pa", 64, tmp_path)
-    assert loaded.config["depth"] == 3 and loaded.row_coordinate
-    x = torch.randn(1, 1, 64, 64, generator=torch.Generator().manual_seed(1))
-    with torch.no_grad():   # float16 storage: equal to that precision
-        torch.testing.assert_close(loaded(x), g.half().float()(x), atol=1e-5, rtol=0)
-
-
 def test_target_scaling_round_trips():
     mm = np.array([0.0, 3.0, 12.0, 23.9])
     np.testing.assert_allclose(from_network(to_network(mm)), mm, atol=1e-5)

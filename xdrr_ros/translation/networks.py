@@ -1,15 +1,12 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """pix2pix networks (Isola et al. 2017; paper Fig. 5): a U-Net generator and a PatchGAN discriminator.
 
-Generator: ``depth`` stride-2 4x4 convolutions (128 px: depth 7 reaches 1x1, the whole patch in every
-output pixel's view; a smaller depth keeps the view local, e.g. 94 px at depth 5), channels ngf, 2 ngf, 4 ngf,
+Generator: ``depth`` stride-2 4x4 convolutions down to 1x1 (128 px: depth 7), channels ngf, 2 ngf, 4 ngf,
 then 8 ngf; LeakyReLU(0.2) before each down convolution, instance normalisation after (not on the first and
 innermost); the decoder mirrors it with skip connections, ReLU, then a *resize-convolution* (bilinear x2 +
 3x3 convolution, no checkerboard artefacts of transposed convolutions) and instance normalisation; dropout
 0.5 in the first three decoder blocks (the innermost ones); Tanh output, one channel per vertebra (superior,
-middle, inferior). ``row_coordinate`` appends an input channel holding the patch row, -1 (top) to 1
-(bottom): in upright crops that is the position along the spine, which tells a local view which vertebra is
-the middle one without giving it the position across the spine. Instance normalisation has no running statistics, so ``eval()`` computes exactly what
+middle, inferior). Instance normalisation has no running statistics, so ``eval()`` computes exactly what
 training computed, minus dropout: deterministic inference. Stochastic passes for the uncertainty re-enable
 only the dropout layers (:func:`set_dropout`).
 
@@ -49,14 +46,13 @@ def _up(cin, cout, norm=True, dropout=False):
 
 
 class UNetGenerator(nn.Module):
-    """X-ray patch (N, 1, S, S) -> DRR patch (N, 3, S, S) in [-1, 1], S a multiple of 2**depth."""
+    """X-ray patch (N, 1, S, S) -> DRR patch (N, 3, S, S) in [-1, 1], S = 2**depth."""
 
-    def __init__(self, in_channels=1, out_channels=3, ngf=24, depth=7, row_coordinate=False):
+    def __init__(self, in_channels=1, out_channels=3, ngf=24, depth=7):
         super().__init__()
-        self.row_coordinate = bool(row_coordinate)
         chans = [ngf * min(2 ** i, 8) for i in range(depth)]
         self.downs = nn.ModuleList(
-            [_down(in_channels + self.row_coordinate, chans[0], norm=False, act=False)]
+            [_down(in_channels, chans[0], norm=False, act=False)]
             + [_down(chans[i - 1], chans[i], norm=i < depth - 1) for i in range(1, depth)])
         ups = []
         for i in range(depth - 1, 0, -1):   # decoder block producing the resolution of encoder level i - 1
@@ -65,13 +61,9 @@ class UNetGenerator(nn.Module):
         self.ups = nn.ModuleList(ups)
         self.head = nn.Sequential(nn.ReLU(), nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
                                   nn.Conv2d(2 * chans[0], out_channels, 3, 1, 1), nn.Tanh())
-        self.config = {"in_channels": in_channels, "out_channels": out_channels, "ngf": ngf, "depth": depth,
-                       "row_coordinate": self.row_coordinate}
+        self.config = {"in_channels": in_channels, "out_channels": out_channels, "ngf": ngf, "depth": depth}
 
     def forward(self, x):
-        if self.row_coordinate:
-            rows = torch.linspace(-1.0, 1.0, x.shape[-2], dtype=x.dtype, device=x.device)
-            x = torch.cat([x, rows[:, None].expand(x.shape[-2:]).expand(x.shape[0], 1, -1, -1)], dim=1)
         skips = []
         for down in self.downs:
             x = down(x)

@@ -28,12 +28,6 @@ def add_arguments(parser):
     parser.add_argument("--size", type=check.power_of_two(32, 1024), default=128,
                         help="patch side in pixels, a power of 2 (default 128)")
     parser.add_argument("--ngf", type=check.integer(1, 512), default=24, help="generator base width (default 24)")
-    parser.add_argument("--depth", type=check.integer(0, 10), default=0,
-                        help="generator depth: stride-2 levels (default 0: down to 1x1, the whole patch in view; "
-                             "5 at 128 px: a 94 px view)")
-    parser.add_argument("--row-coordinate", action="store_true",
-                        help="give the generator the patch row as a second input channel (the position along "
-                             "the spine in upright crops)")
     parser.add_argument("--ndf", type=check.integer(1, 512), default=32, help="discriminator base width (default 32)")
     parser.add_argument("--batch", type=check.integer(1, 1024), default=8, help="batch size (default 8)")
     parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
@@ -84,8 +78,6 @@ def _checkpoint_iteration(run_dir):
 def _validate(args):
     if bool(args.ct) != bool(args.labels):
         raise check.UsageError("--ct and --labels go together")
-    if args.depth and args.size % 2 ** args.depth:
-        raise check.UsageError(f"--size {args.size} is not a multiple of 2**--depth ({2 ** args.depth})")
 
 
 def run(args):
@@ -93,7 +85,8 @@ def run(args):
 
     from ..anatomy.labels import sort_cranial_to_caudal
     from . import dataset as ds
-    from .training import TrainConfig, make_generator, train
+    from .networks import UNetGenerator
+    from .training import TrainConfig, train
     from .translator import export_weights, weights_path
 
     _validate(args)
@@ -101,8 +94,7 @@ def run(args):
         from ..phantom.ct import use_ct_files
 
         use_ct_files(args.ct, args.labels)
-    config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, depth=args.depth,
-                         row_coordinate=args.row_coordinate, ndf=args.ndf, batch=args.batch,
+    config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, ndf=args.ndf, batch=args.batch,
                          iterations=args.iterations, seed=args.seed, threads=args.threads,
                          gan_weight=args.gan_weight)
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
@@ -125,7 +117,7 @@ def run(args):
     print(f"run folder: {run_dir}")
     if args.export:
         best = torch.load(run_dir / "best.pt", weights_only=False)
-        g = make_generator(config)
+        g = UNetGenerator(ngf=args.ngf, depth=args.size.bit_length() - 1)
         g.load_state_dict(best["g"])
         path = weights_path(args.view) if args.export == "package" else args.export
         meta = {"patch_size": args.size, "dilation": 2.0, "ngf": args.ngf, "ndf": args.ndf,

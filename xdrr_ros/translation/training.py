@@ -31,8 +31,6 @@ class TrainConfig:
     view: str = "pa"
     size: int = 128
     ngf: int = 24
-    depth: int = 0            # generator depth; 0: down to 1x1 (log2 size)
-    row_coordinate: bool = False
     ndf: int = 32
     batch: int = 8
     iterations: int = 6000
@@ -50,14 +48,6 @@ def to_network(drr_mm):
     return np.clip(2.0 * np.asarray(drr_mm, np.float32) / DRR_SCALE_MM - 1.0, -1.0, 1.0)
 
 
-def make_generator(config):
-    """The (untrained) generator of a :class:`TrainConfig`."""
-    from .networks import UNetGenerator
-
-    return UNetGenerator(ngf=config.ngf, depth=config.depth or int(round(np.log2(config.size))),
-                         row_coordinate=config.row_coordinate)
-
-
 def from_network(y):
     """The generator's output -> DRR values (mm), >= 0."""
     return np.maximum((np.asarray(y, np.float32) + 1.0) * (0.5 * DRR_SCALE_MM), 0.0)
@@ -69,10 +59,11 @@ class _Run:
     def __init__(self, config, device):
         import torch
 
-        from .networks import PatchDiscriminator, init_weights
+        from .networks import PatchDiscriminator, UNetGenerator, init_weights
 
         torch.manual_seed(config.seed)
-        self.g = make_generator(config).to(device)
+        depth = int(round(np.log2(config.size)))
+        self.g = UNetGenerator(ngf=config.ngf, depth=depth).to(device)
         self.d = PatchDiscriminator(ndf=config.ndf).to(device)
         init_weights(self.g)
         init_weights(self.d)
