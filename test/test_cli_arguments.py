@@ -63,6 +63,8 @@ BAD = [
     ("evaluate target --uncertainty -1 --json {tmp}/t.json", "--uncertainty"),
     ("evaluate target --levels Q1 --json {tmp}/t.json", "--levels"),
     ("evaluate pipeline --workers 0 --json {tmp}/t.json", "--workers"),
+    ("evaluate pipeline --modes 0 --json {tmp}/t.json", "--modes"),
+    ("evaluate update --modes 0 --json {tmp}/t.json", "--modes"),
     ("evaluate pipeline --weights-dir {missing} --json {tmp}/t.json", "--weights-dir"),
     ("evaluate pipeline --metric foo --json {tmp}/t.json", "--metric"),
     ("evaluate pipeline --detection-sd -1 --json {tmp}/t.json", "--detection-sd"),

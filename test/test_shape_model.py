@@ -101,3 +101,11 @@ def test_seeded_and_truncation(model, vertebra, tmp_path):
     back = ShapeModel.load(tmp_path / "m.npz")
     np.testing.assert_allclose(back.outer([1.0]), model.outer([1.0]))
     assert back.label == "L1"
+
+
+def test_max_modes_caps_the_modes_and_zero_is_refused(vertebra):
+    """``max_modes`` keeps at most that many modes; 0 is refused (it used to mean "all")."""
+    one = build_shape_model("L1", vertebra.mesh, vertebra.landmarks_local, n_samples=300, seed=3, max_modes=1)
+    assert one.n_modes == 1
+    with pytest.raises(ValueError, match="at least one mode"):
+        build_shape_model("L1", vertebra.mesh, vertebra.landmarks_local, n_samples=300, seed=3, max_modes=0)

@@ -225,6 +225,8 @@ def build_shape_model(label, mesh, landmarks_local, n_samples=500, seed=0, expla
     vertebra local frame. ``n_samples`` handle configurations are drawn with ``seed``; modes are kept up to
     ``explained_variance`` (cumulative share), at most ``max_modes``. ``variation`` overrides the
     coefficients of variation of :data:`VARIATION` (a dict with the same keys)."""
+    if max_modes is not None and int(max_modes) < 1:
+        raise ValueError(f"a shape model keeps at least one mode, not max_modes={max_modes}")
     cv = dict(VARIATION[region_of(label)], **(variation or {}))
     rest = find_handles(mesh.outer, landmarks_local)
     rng = np.random.default_rng(seed)
@@ -236,7 +238,7 @@ def build_shape_model(label, mesh, landmarks_local, n_samples=500, seed=0, expla
     evals, evecs = np.clip(evals[order], 0.0, None), evecs[:, order]
     ratio = evals / evals.sum()
     k = int(np.searchsorted(np.cumsum(ratio), explained_variance - 1e-12) + 1)
-    k = min(k, len(evals), max_modes or len(evals))
+    k = min(k, len(evals), len(evals) if max_modes is None else int(max_modes))
     components = evecs[:, :k].T                                    # (k, 3H)
     handle_modes = (components * np.sqrt(evals[:k])[:, None]).reshape(k, -1, 3)
     a_outer = mls_weight_matrix(mesh.outer, rest, alpha)

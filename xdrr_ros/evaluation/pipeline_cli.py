@@ -32,7 +32,7 @@ def add_arguments(parser):
     parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
                         help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
                              "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
-    parser.add_argument("--modes", type=check.integer(0, 100), default=10, help="shape modes per level (default 10)")
+    parser.add_argument("--modes", type=check.integer(1, 100), default=10, help="shape modes per level (default 10)")
     parser.add_argument("--detection-sd", type=check.real(0.0, 100.0), default=None,
                         help="SD (mm per axis) of the simulated body-centre detections (default: the spine "
                              "module's DEFAULT_DETECTION_SD_MM)")

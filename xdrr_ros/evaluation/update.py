@@ -95,7 +95,7 @@ def add_arguments(parser):
     parser.add_argument("--json", type=check.output_file, required=True)
     parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
                         help="registration worker processes (default: the CPUs, here %(default)s)")
-    parser.add_argument("--modes", type=check.integer(0, 100), default=10)
+    parser.add_argument("--modes", type=check.integer(1, 100), default=10, help="shape modes per level (default 10)")
     parser.add_argument("--updates", type=check.integer(1, 100), default=1,
                         help="number of successive moved pairs (default 1)")
     parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
