@@ -53,13 +53,22 @@ def default_workers():
     return max(1, min(64, os.cpu_count() or 1))
 
 
+# Shape coefficients searched within +-1 SD of the shape model (RegistrationConfig's default: 3). Chosen on the
+# validation variants 200-201 (`xdrr evaluate pipeline --validation --variants 2`, 2026-12-15): with translated
+# targets the final landmarks were 2.72 mm at 3 SD, 2.29 at 1.5, 2.09 at 1.0, 2.08 at 0.5 (10 modes; 4 modes at
+# 3 SD: 2.13): on a blurred target the shape modes fit the blur; with oracle targets 0.79 mm at 3 SD, 0.85 at 1.
+PIPELINE_SHAPE_BOUND_SD = 1.0
+
+
 def pipeline_config(metric="NCC", restarts=0, calibrated=True, **kw):
-    """The pipeline's :class:`~xdrr_ros.registration.RegistrationConfig`: non-rigid, and with ``calibrated``
-    (NCC only) the shipped non-rigid calibration (``xdrr evaluate failures --mode nonrigid``) deciding OK."""
+    """The pipeline's :class:`~xdrr_ros.registration.RegistrationConfig`: non-rigid, shape within
+    :data:`PIPELINE_SHAPE_BOUND_SD`, and with ``calibrated`` (NCC only) the shipped non-rigid calibration
+    (``xdrr evaluate failures --mode nonrigid``) deciding OK."""
     from ..registration import RegistrationConfig
     from ..registration.calibration import load_calibration
 
     cal = load_calibration(mode="nonrigid") if calibrated and metric.upper() == "NCC" else None
+    kw.setdefault("shape_bound_sd", PIPELINE_SHAPE_BOUND_SD)
     return RegistrationConfig(mode="nonrigid", metric=metric, restarts=restarts, calibration=cal, **kw)
 
 
