@@ -115,12 +115,13 @@ def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one(
 
 
 def test_confidence_weights_are_inverse_error_variances_of_the_calibration():
-    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.87 mm (the confident bin) and 9.33 mm (the worst)
-    assert confidence_weight(0, 0.99) == pytest.approx(3 * 0.25 / 0.87 ** 2)
-    assert confidence_weight(1, 0.73) == pytest.approx(3 * 0.25 / 9.33 ** 2) == confidence_weight(1, 0.2)
-    assert expected_landmark_rms_mm(0.88) == pytest.approx(3.61)
-    mid = expected_landmark_rms_mm(0.5 * (0.88 + 0.92))                  # log-linear between table rows
-    assert mid == pytest.approx(np.sqrt(3.61 * 2.25))
+    # the table's ends: (sqrt(3) 0.5 mm / r)^2 with r = 0.79 mm (the confident bin: 1.2, capped at 1) and
+    # 8.38 mm (the worst)
+    assert confidence_weight(0, 0.99) == 1.0 and confidence_weight(0, 0.955) < 1.0
+    assert confidence_weight(1, 0.74) == pytest.approx(3 * 0.25 / 8.38 ** 2) == confidence_weight(1, 0.2)
+    assert expected_landmark_rms_mm(0.87) == pytest.approx(2.84)
+    mid = expected_landmark_rms_mm(0.5 * (0.87 + 0.93))                  # log-linear between table rows
+    assert mid == pytest.approx(np.sqrt(2.84 * 1.59))
     grid = [confidence_weight(1, c) for c in np.linspace(0.5, 1.0, 26)]
     assert all(b >= a for a, b in zip(grid, grid[1:]))                  # more confident, never less weight
     assert confidence_weight(2, 0.9) == pytest.approx(1e-3) and confidence_weight(3, 0.9) == 0.0

@@ -45,10 +45,11 @@ class Regularisation:
 
 
 # (median NCC confidence, landmark RMS error mm) of registered vertebrae per NCC-confidence bin, on the
-# validation variants 200-201 with translated and oracle targets (56 fits each; 1, 23, 8, 24 per bin, none
-# below 0.7): `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 09:27, the high-passed translator
-# weights of 09:23 on the radiographs with the bone slope of 06:00, phantom.xray.BONE_SLOPE).
-LANDMARK_RMS_BY_CONFIDENCE = ((0.73, 9.33), (0.88, 3.61), (0.92, 2.25), (0.96, 0.87))
+# validation variants 200-201 with translated and oracle targets (56 fits each; 1, 25, 11, 19 per bin, none
+# below 0.7): `python -m xdrr_ros.evaluation.weight_calibration` (2026-12-15 11:57, the pipeline's shape bound
+# of +-1 SD; the high-passed translator weights of 09:23 on the radiographs with the bone slope of 06:00,
+# phantom.xray.BONE_SLOPE).
+LANDMARK_RMS_BY_CONFIDENCE = ((0.74, 8.38), (0.87, 2.84), (0.93, 1.59), (0.96, 0.79))
 SIGMA_LANDMARK_MM = 0.5
 
 
