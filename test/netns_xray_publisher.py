@@ -5,7 +5,10 @@ test/test_network_exposure.py, run in another network namespace (or the translat
 Publishes complete biplanar sets (``xray/{pa,lat}/image`` 32FC1 64x64 + ``camera_info`` with a pinhole P, one
 stamp per set) every 0.2 s for the given seconds (first argument, default 8), spinning between sets, then
 prints one JSON line: sets sent, the most subscriptions matched on ``xray/pa/image``, and the node names and
-topics this participant discovered.
+topics this participant discovered. The stamps are the wall clock, as a real source's are: a later run's sets
+are newer than an earlier run's, so a translator that took those does not drop these as stale (with stamps
+counted from 1001 in every run, the positive control of the test failed whenever the translator had taken more
+sets in the run before).
 """
 import json
 import sys
@@ -18,14 +21,14 @@ from sensor_msgs.msg import CameraInfo, Image
 SIZE = 64
 
 
-def _messages(view, sec):
+def _messages(view, stamp_ns):
     image = Image(height=SIZE, width=SIZE, encoding="32FC1", step=4 * SIZE, data=bytes(4 * SIZE * SIZE))
     info = CameraInfo(height=SIZE, width=SIZE)
     f, c = 200.0, 0.5 * (SIZE - 1)
     info.p = [f, 0.0, c, 0.0, 0.0, f, c, 0.0, 0.0, 0.0, 1.0, 1.0]  # P acts on metres: the source 1 m away
     for m in (image, info):
         m.header.frame_id = "xray_world"
-        m.header.stamp.sec = sec
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
     return image, info
 
 
@@ -41,8 +44,9 @@ def main():
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             sent += 1
+            stamp_ns = time.time_ns()
             for v in ("pa", "lat"):
-                image, info = _messages(v, 1000 + sent)
+                image, info = _messages(v, stamp_ns)
                 pubs[(v, "camera_info")].publish(info)
                 pubs[(v, "image")].publish(image)
             rclpy.spin_once(node, timeout_sec=0.2)
