@@ -1,5 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """CMA-ES registration (paper Eq. 4-5): known answers on a synthetic vertebra, small patches, seeded."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -117,6 +119,23 @@ def test_nonrigid_recovers_known_shape():
     assert np.linalg.norm(fitted - truth, axis=1).mean() < 0.3, res.shape_coefficients
     assert res.landmarks_world.shape == (4, 3)
     assert res.status != RegistrationStatus.FAILED
+
+
+def test_nonrigid_shape_search_stays_within_its_bound():
+    """``shape_bound_sd`` bounds every shape coefficient (the pipeline searches +-1 SD): a target whose shape lies
+    beyond the bound is fitted within it, where the default bound (3 SD) lets the fit go past it."""
+    m = synthetic_vertebra()
+    sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)
+    views = ap_lat_views(SIZE, 110.0)
+    r = MeshDRRRenderer(views)
+    r.add_object("v", m.mesh, modes=sm.modes)
+    gt = world_pose((2.0, 1.0, -3.0), (0.5, -1.0, 1.0))
+    target = r.render("v", gt[None], np.array([[1.2, -0.8, 0.6]]))[0]
+    cfg = RegistrationConfig(mode="nonrigid", seed=0, max_evaluations=1500, restarts=0)
+    free = register(r, "v", views, target, gt, cfg, shape_model=sm).shape_coefficients
+    u = register(r, "v", views, target, gt, replace(cfg, shape_bound_sd=0.5), shape_model=sm).shape_coefficients
+    assert np.abs(free).max() > 0.5, free
+    assert np.all(np.abs(u) <= 0.5 + 1e-9) and u[0] > 0 > u[1], u   # towards the true 1.2 / -0.8, bounded
 
 
 def test_blank_target_fails(scene):
