@@ -102,20 +102,27 @@ def test_downsampled_last_stage_scores_confidence_at_its_resolution(scene):
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 3.0
 
 
-def test_nonrigid_recovers_known_shape():
+U_TRUE = np.array([1.2, -0.8, 0.6])
+
+
+def _shaped_scene():
+    """(shape model (3 modes), views, renderer, true pose, target) of the synthetic vertebra deformed by U_TRUE."""
     m = synthetic_vertebra()
     sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)
     views = ap_lat_views(SIZE, 110.0)
     r = MeshDRRRenderer(views)
     r.add_object("v", m.mesh, modes=sm.modes)
     gt = world_pose((2.0, 1.0, -3.0), (0.5, -1.0, 1.0))
-    u_gt = np.array([1.2, -0.8, 0.6])
-    target = r.render("v", gt[None], u_gt[None])[0]
+    return sm, views, r, gt, r.render("v", gt[None], U_TRUE[None])[0]
+
+
+def test_nonrigid_recovers_known_shape():
+    sm, views, r, gt, target = _shaped_scene()
     init = gt @ pose_vector_to_matrix([1.5, -1.0, 1.0, 2.0, -3.0, 2.0])
     res = register(r, "v", views, target, init, RegistrationConfig(mode="nonrigid", seed=0, max_evaluations=3000),
                    shape_model=sm)
     fitted = apply_transform(res.pose, sm.outer(res.shape_coefficients))
-    truth = apply_transform(gt, sm.outer(u_gt))
+    truth = apply_transform(gt, sm.outer(U_TRUE))
     assert np.linalg.norm(fitted - truth, axis=1).mean() < 0.3, res.shape_coefficients
     assert res.landmarks_world.shape == (4, 3)
     assert res.status != RegistrationStatus.FAILED
@@ -124,13 +131,7 @@ def test_nonrigid_recovers_known_shape():
 def test_nonrigid_shape_search_stays_within_its_bound():
     """``shape_bound_sd`` bounds every shape coefficient (the pipeline searches +-1 SD): a target whose shape lies
     beyond the bound is fitted within it, where the default bound (3 SD) lets the fit go past it."""
-    m = synthetic_vertebra()
-    sm = build_shape_model("L1", m.mesh, m.landmarks_local, n_samples=300, seed=0).truncated(3)
-    views = ap_lat_views(SIZE, 110.0)
-    r = MeshDRRRenderer(views)
-    r.add_object("v", m.mesh, modes=sm.modes)
-    gt = world_pose((2.0, 1.0, -3.0), (0.5, -1.0, 1.0))
-    target = r.render("v", gt[None], np.array([[1.2, -0.8, 0.6]]))[0]
+    sm, views, r, gt, target = _shaped_scene()
     cfg = RegistrationConfig(mode="nonrigid", seed=0, max_evaluations=1500, restarts=0)
     free = register(r, "v", views, target, gt, cfg, shape_model=sm).shape_coefficients
     u = register(r, "v", views, target, gt, replace(cfg, shape_bound_sd=0.5), shape_model=sm).shape_coefficients
