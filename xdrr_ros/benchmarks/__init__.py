@@ -1,5 +1,17 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Benchmarks behind `xdrr bench ...` (performance numbers come from here, never from tests)."""
+import statistics
+import time
+
+
+def median_seconds(fn, repeats):
+    """(median wall seconds of ``fn()``, every time) over ``repeats`` calls."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
 
 
 def main_of(module, argv=None):

@@ -8,10 +8,10 @@ from __future__ import annotations
 import json
 import os
 import platform
-import statistics
 import time
 
 from .. import cli_args as check
+from . import median_seconds
 
 
 def add_arguments(parser):
@@ -21,15 +21,6 @@ def add_arguments(parser):
     parser.add_argument("--repeats", type=check.integer(1, 1000), default=3, help="repetitions per row (default 3)")
     parser.add_argument("--level", type=check.level, default="L1", help="vertebra for the mesh rows (default L1)")
     parser.add_argument("--no-variant", action="store_true", help="skip the variant warp row")
-
-
-def _median(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), times
 
 
 def run(args):
@@ -46,11 +37,11 @@ def run(args):
     models_mod.ct_vertebra_models()  # make sure the cache is warm for the views
     views = biplanar_views(geometry=CArmGeometry().scaled(args.size))
     mu = hu_to_mu(ct.hu)
-    med, all_t = _median(lambda: simulate_biplanar(mu, ct.affine, views, photons=1e5, scatter_fraction=0.05),
-                         args.repeats)
+    med, all_t = median_seconds(lambda: simulate_biplanar(mu, ct.affine, views, photons=1e5,
+                                                          scatter_fraction=0.05), args.repeats)
     rows["biplanar_simulation_s"] = {"median": med, "all": all_t, "size": args.size}
     print(f"biplanar simulation {args.size}^2 (PA + LAT, noise + scatter): median {med:.2f} s", flush=True)
-    med, all_t = _median(lambda: models_mod.build_vertebra_model(args.level, ct), args.repeats)
+    med, all_t = median_seconds(lambda: models_mod.build_vertebra_model(args.level, ct), args.repeats)
     rows["mesh_extraction_cold_s"] = {"median": med, "all": all_t, "level": args.level}
     print(f"vertebra model {args.level} cold (landmarks + surface + two-layer): median {med:.2f} s", flush=True)
 
@@ -58,7 +49,7 @@ def run(args):
         models_mod._cached.cache_clear()
         models_mod.ct_vertebra_model(args.level)
 
-    med, all_t = _median(cached, max(args.repeats, 5))
+    med, all_t = median_seconds(cached, max(args.repeats, 5))
     rows["mesh_extraction_cached_s"] = {"median": med, "all": all_t, "level": args.level}
     print(f"vertebra model {args.level} from the disk cache: median {med * 1000:.1f} ms", flush=True)
     if not args.no_variant:

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from .. import cli_args as check
+from . import median_seconds
 
 
 def add_arguments(parser):
@@ -38,12 +39,10 @@ def _normalisation_ms(patch, sigma, calls=500, repeats=5):
     from ..translation.appearance import normalise_patch
 
     def one_batch():
-        t0 = time.perf_counter()
         for _ in range(calls):
             normalise_patch(patch, highpass_sigma_px=sigma)
-        return 1000.0 * (time.perf_counter() - t0) / calls
 
-    return statistics.median(one_batch() for _ in range(repeats))
+    return 1000.0 * median_seconds(one_batch, repeats)[0] / calls
 
 
 def run(args):
