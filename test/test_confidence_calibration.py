@@ -191,6 +191,32 @@ def test_faults_change_the_target_as_documented():
         fd.faulty_target("gremlins", views, images, rng)
 
 
+def test_fault_inputs_crop_only_what_the_faults_need_and_deliver_them():
+    """``_fault_inputs`` crops the neighbour and the 10 mm-shifted model only when their fault is asked for, and
+    ``with_fault`` hands each fault its own crop (the neighbour's for wrong_vertebra, the shifted one's first view
+    for shifted_10mm)."""
+    from dataclasses import dataclass
+
+    @dataclass
+    class Model:
+        pose: np.ndarray
+
+    def crop(model, truth):
+        z = float(model.pose[2, 3])
+        return [truth, z], np.full((2, 2, 2), z, np.float32)
+
+    rng = np.random.default_rng(0)
+    init, near = Model(np.eye(4)), Model(np.eye(4))
+    near.pose[2, 3] = 30.0
+    none_only = fd._fault_inputs(crop, init, "gt", near, "other", ["none"])
+    assert none_only.neighbour is None and none_only.shifted is None
+    inputs = fd._fault_inputs(crop, init, "gt", near, "other", ["wrong_vertebra", "shifted_10mm"])
+    views, images = inputs.with_fault("wrong_vertebra", rng)
+    assert views == ["other", 30.0] and np.all(images == 30.0)
+    views, images = inputs.with_fault("shifted_10mm", rng)
+    assert views == ["gt", 0.0] and np.all(images[0] == fd.SHIFT_MM) and np.all(images[1] == 0.0)
+
+
 def test_rates_count_detections_and_false_alarms():
     rows = [{"good": g, "status": s, "condition": "oracle", "fault": "none", "features": [0.0] * len(FEATURES)}
             for g, s in [(True, "OK"), (True, "LOW_CONFIDENCE"), (False, "FAILED"), (False, "OK"),
