@@ -70,6 +70,8 @@ BAD = [
     ("evaluate pipeline --detection-sd -1 --json {tmp}/t.json", "--detection-sd"),
     ("evaluate update --updates 0 --json {tmp}/t.json", "--updates"),
     ("evaluate update --workers 0 --json {tmp}/t.json", "--workers"),
+    ("evaluate update --targets bar --json {tmp}/t.json", "--targets"),
+    ("evaluate update --weights-dir {missing} --json {tmp}/t.json", "--weights-dir"),
     ("evaluate all --only foo --out {tmp}/r", "--only"),
     ("evaluate all --out {file}/r", "--out"),
     ("train translator --view pa --size 100 --out {tmp}/run", "--size"),

@@ -27,13 +27,11 @@ def _run(folder, iterations):
 
 
 def test_resumed_training_equals_an_uninterrupted_run(tmp_path):
-    from xdrr_ros.translation.train_cli import _checkpoint_iteration
-
-    straight = _run(tmp_path / "straight", 4)
-    assert _checkpoint_iteration(tmp_path / "resumed") is None
-    _run(tmp_path / "resumed", 2)
-    assert _checkpoint_iteration(tmp_path / "resumed") == 2   # what the exported metadata records
-    resumed = _run(tmp_path / "resumed", 4)                   # continues from the checkpoint at iteration 2
+    straight, new = _run(tmp_path / "straight", 4)
+    assert new is None
+    assert _run(tmp_path / "resumed", 2).resumed_from_iteration is None
+    resumed, resumed_from = _run(tmp_path / "resumed", 4)     # continues from the checkpoint at iteration 2
+    assert resumed_from == 2                                  # what the exported metadata records
     a = json.loads((straight / "history.json").read_text())["history"]
     b = json.loads((resumed / "history.json").read_text())["history"]
     assert [h["iteration"] for h in a] == [h["iteration"] for h in b] == [2, 4]

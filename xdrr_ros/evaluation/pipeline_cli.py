@@ -29,20 +29,26 @@ def add_arguments(parser):
     parser.add_argument("--json", type=check.output_file, required=True,
                         help="output JSON path (the box plot is written next to it)")
     check.add_validation_flag(parser)
-    parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
-                        help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
-                             "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
-    parser.add_argument("--modes", type=check.integer(1, 100), default=10, help="shape modes per level (default 10)")
+    add_run_arguments(parser)
     parser.add_argument("--detection-sd", type=check.real(0.0, 100.0), default=None,
                         help="SD (mm per axis) of the simulated body-centre detections (default: the spine "
                              "module's DEFAULT_DETECTION_SD_MM)")
-    parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
-                        help="registration targets: the translator's middle channel (default) or the ground-"
-                             "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--metric", type=str.upper, choices=METRICS, default="NCC")
     parser.add_argument("--restarts", type=check.integer(0, 20), default=0,
                         help="CMA-ES restarts while confidence < 0.9 (default 0, one run per vertebra as the paper: "
                              "translated targets rarely reach 0.9 NCC, so restarts would triple the time)")
+
+
+def add_run_arguments(parser):
+    """The arguments ``xdrr evaluate pipeline`` and ``xdrr evaluate update`` share: workers, shape modes,
+    targets, translator weights."""
+    parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
+                        help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
+                             "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
+    parser.add_argument("--modes", type=check.integer(1, 100), default=10, help="shape modes per level (default 10)")
+    parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
+                        help="registration targets: the translator's middle channel (default) or the ground-"
+                             "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
                         help="translator weights folder (default: the shipped ones)")
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import cli_args as check
 from ..geometry.projection import VIEW_NAMES
-from .pipeline import default_workers
+from .pipeline_cli import add_run_arguments
 
 
 def _motion(rng, mm, deg, centre):
@@ -93,15 +93,9 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=check.integer(0, 2 ** 32 - 1), default=0,
                         help="evaluation seed (variant 1000 + 100 seed)")
     parser.add_argument("--json", type=check.output_file, required=True)
-    parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
-                        help="registration worker processes (default: the CPUs, here %(default)s)")
-    parser.add_argument("--modes", type=check.integer(1, 100), default=10, help="shape modes per level (default 10)")
+    add_run_arguments(parser)
     parser.add_argument("--updates", type=check.integer(1, 100), default=1,
                         help="number of successive moved pairs (default 1)")
-    parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
-                        help="translator weights folder (default: the shipped ones)")
-    parser.add_argument("--targets", choices=("translator", "oracle"), default="translator",
-                        help="the translator's middle channel (default) or the ground-truth DRR (diagnostic)")
     parser.add_argument("--validation", action="store_true",
                         help="the translator's first validation variant (model selection: never trained or evaluated "
                              "on) instead of the evaluation variant of --seed")

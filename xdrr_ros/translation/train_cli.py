@@ -65,16 +65,6 @@ def _export_path(text):
     return text if text == "package" else check.output_file(text)
 
 
-def _checkpoint_iteration(run_dir):
-    """The iteration of ``run_dir``'s checkpoint, where this run resumes (None: a new run)."""
-    import pathlib
-
-    import torch
-
-    path = pathlib.Path(run_dir) / "checkpoint.pt"
-    return int(torch.load(path, weights_only=False, map_location="cpu")["iteration"]) if path.exists() else None
-
-
 def _validate(args):
     if bool(args.ct) != bool(args.labels):
         raise check.UsageError("--ct and --labels go together")
@@ -112,8 +102,7 @@ def run(args):
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align,
                                      highpass_px=args.input_highpass)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
-    resumed_from = _checkpoint_iteration(out)
-    run_dir = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
+    run_dir, resumed_from = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
     if args.export:
         best = torch.load(run_dir / "best.pt", weights_only=False)

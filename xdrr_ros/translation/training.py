@@ -18,6 +18,7 @@ import json
 import pathlib
 import time
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -162,8 +163,16 @@ def plot_history(history, path):
     plt.close(fig)
 
 
+class TrainedRun(NamedTuple):
+    """What :func:`train` leaves: the run folder and the checkpoint's iteration it resumed from (None: a new
+    run)."""
+
+    folder: pathlib.Path
+    resumed_from_iteration: int | None
+
+
 def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init_generator=None):
-    """Train (or resume) a run in ``out_dir`` -> the run folder's path. ``sampler``: a PairSampler of the
+    """Train (or resume) a run in ``out_dir`` -> :class:`TrainedRun`. ``sampler``: a PairSampler of the
     training pairs (its generator is part of the checkpoint), ``val_*``: a fixed validation set (mm),
     ``init_generator``: a generator state to start from (fine-tuning; ignored when resuming)."""
     import torch
@@ -176,8 +185,10 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
     device = "cuda" if torch.cuda.is_available() else "cpu"
     run = _Run(config, device)
     ckpt = out / "checkpoint.pt"
+    resumed_from = None
     if ckpt.exists():
         run.load(torch.load(ckpt, weights_only=False, map_location=device), sampler.rng)
+        resumed_from = run.iteration
     elif init_generator is not None:
         run.g.load_state_dict(init_generator)
     window = []
@@ -206,4 +217,4 @@ def train(config, sampler, val_inputs, val_targets, out_dir, progress=True, init
             plot_history(run.history, out / "loss_curve.png")
             bar.set_postfix(val_l1_mm=f"{val:.3f}", best=f"{run.best_val:.3f}")
     bar.close()
-    return out
+    return TrainedRun(out, resumed_from)
