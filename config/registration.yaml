@@ -11,7 +11,7 @@ registration_node:
     translation_range: 0.005     # m, per axis about the start
     rotation_range: 0.1745329252 # rad (10 deg), per axis about the start
     max_evaluations: 0           # per vertebra; 0 = the core's default
-    restarts: 2                  # extra runs while the confidence is low
+    restarts: 0                  # extra runs while the confidence is low (module doc: 0 on translated patches)
     seed: 0
     low_confidence: 0.9
     failed_confidence: 0.3

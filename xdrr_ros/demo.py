@@ -106,7 +106,7 @@ def _register_all(levels, initial_models, truth_models, translated, translator, 
     from .registration import RegistrationConfig, VertebraRegistrar
 
     held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
-    registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, restarts=0))   # as registration_node's default
     rows, fitted_models, montage = [], {}, ([], [], [])
     for lv in levels:
         gt = truth_models[lv]

@@ -68,7 +68,10 @@ def _declare_parameters(node):
             0.0, math.pi / 2)
     declare(node, "max_evaluations", 0, "cap on cost evaluations per vertebra (0 = the core's default)",
             0, 1000000)
-    declare(node, "restarts", 2, "extra runs while the confidence is low", 0, 10)
+    # 0 by default, as the pipeline: on translated patches the calibrated confidence stays low, so each restart
+    # always runs; 2 restarts tripled the time for 0.08 mm (36 rigid fits on the validation variants'
+    # translated patches, T4 / T8 / L1 / T6 / T10 / T12: 4.06 mm in 0.31 s against 3.98 mm in 0.92 s, 2026-12-15)
+    declare(node, "restarts", 0, "extra runs while the confidence is low (raise it for DRR-quality patches)", 0, 10)
     declare(node, "seed", 0, "seed of the optimiser", 0, 2 ** 31 - 1)
     declare(node, "low_confidence", 0.9, "confidence below which a fit is LOW_CONFIDENCE", 0.0, 1.0)
     declare(node, "failed_confidence", 0.3, "confidence below which a fit is FAILED", 0.0, 1.0)

@@ -21,6 +21,8 @@ class VertebraRegistrar:
     context per process: call from one thread)."""
 
     def __init__(self, config=None, renderer=None):
+        import cma  # noqa: F401 - now, not in the first fit: pycma loads matplotlib and scipy.stats (about 1 s)
+
         self.config = config or RegistrationConfig()
         self._renderer = renderer
         self._models = {}
