@@ -11,7 +11,7 @@ from xdrr_ros.geometry.patch import vertebra_patch_field_mm, vertebra_patch_tran
 from xdrr_ros.phantom.geometry import CArmGeometry, carm_view
 from xdrr_ros.translation.appearance import normalise_patch
 from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
-from xdrr_ros.translation.patches import crop_patch, endplate_homography, warp_patch
+from xdrr_ros.translation.patches import crop_patch, elastic_field, endplate_homography, warp_elastic, warp_patch
 
 LANDMARKS = np.array([[-22.0, 10.0, 0.0], [-22.0, -10.0, 0.0], [0.0, 0.0, 11.0], [0.0, 0.0, -11.0]])
 SIZE = 64
@@ -118,6 +118,41 @@ def test_mirror_augmentation_mirrors_input_and_target_alike():
     np.testing.assert_allclose(ym, y[..., ::-1], atol=1e-6)
     assert abs(_peak(xm[0])[0] - _peak(x[0])[0]) > 5        # the dot did move: it is off the mirror axis
 
+
+
+def test_elastic_field_has_the_asked_amplitude_and_warps_a_marker_by_it():
+    rng = np.random.default_rng(2)
+    field = elastic_field(SIZE, 3.0, 8.0, rng)
+    assert field.shape == (2, SIZE, SIZE)
+    np.testing.assert_allclose(np.sqrt((field ** 2).mean()), 3.0, rtol=1e-5)
+    marker = np.zeros((SIZE, SIZE), np.float32)
+    marker[30:33, 20:23] = 1.0
+    moved = _peak(warp_elastic(marker, field))    # output pixel p samples p + field(p): p + field(p) = the marker
+    u, v = np.rint(moved).astype(int)
+    np.testing.assert_allclose(moved + field[:, v, u], [21.0, 31.0], atol=0.5)
+    assert np.linalg.norm(moved - [21.0, 31.0]) > 1.0
+    np.testing.assert_array_equal(warp_elastic(np.stack([marker, marker]), field)[1], warp_elastic(marker, field))
+
+
+def test_elastic_augmentation_warps_input_and_target_alike(monkeypatch):
+    """The elastic augmentation warps the input and the target of a pair by one and the same field: the pair
+    equals the unwarped pair (same crop) warped by the field the sampler drew (the input up to its z-scoring)."""
+    import xdrr_ros.translation.dataset as ds
+
+    drawn = []
+    monkeypatch.setattr(ds, "elastic_field", lambda *a: drawn.append(elastic_field(*a)) or drawn[-1])
+    view = _view()
+    models = {lv: _model(lv, z) for lv, z in (("T7", 30.0), ("T8", 0.0), ("T9", -30.0))}
+    dot = _dot_image(view, models["T8"].pose[:3, 3] + [6.0, 0.0, 4.0])
+    data = VariantData(0, {"pa": view}, {}, {}, models)
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0, endplate_deg=0.0)
+    x, y = PairSampler([data], "pa", ["T8"], SIZE, still).pair(0, "T8", np.random.default_rng(1), display=dot)
+    xe, ye = PairSampler([data], "pa", ["T8"], SIZE, replace(still, elastic_px=4.0)).pair(
+        0, "T8", np.random.default_rng(1), display=dot)
+    (field,) = drawn
+    np.testing.assert_allclose(ye, warp_elastic(y, field), atol=1e-5)
+    assert np.corrcoef(xe.ravel(), warp_elastic(x, field).ravel())[0, 1] > 0.99   # z-scoring clips the dot
+    assert np.abs(ye - y).max() > 1.0 and np.linalg.norm(_peak(xe[0]) - _peak(x[0])) > 0.5   # it did warp
 
 @pytest.mark.parametrize("align", [True, False])
 def test_pair_sampler_crops_with_its_alignment(align):

@@ -37,7 +37,7 @@ from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
 from ..geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
-from .patches import crop_patch, endplate_homography, warp_patch
+from .patches import crop_patch, elastic_field, endplate_homography, warp_elastic, warp_patch
 
 TRAIN_SEED_POOL = range(100, 200)          # seeds reserved for training variants (never evaluated on)
 TRAIN_SEEDS = tuple(TRAIN_SEED_POOL[:16])  # the default training set
@@ -46,6 +46,7 @@ VALIDATION_SEEDS = (200, 201)
 HELD_OUT_LEVELS = ("T4", "T8", "L1")
 DETECTOR_SIZE = 1024
 DATA_VERSION = "translator-data-2"
+ELASTIC_CORRELATION_PX = 12.0   # of the elastic augmentation's field: about 8 mm at the patch scale
 CONTEXT_FILL_HU = 40.0   # soft tissue in place of the vertebrae in the context line integrals
 
 
@@ -59,13 +60,16 @@ def training_seeds(n=len(TRAIN_SEEDS)):
 @dataclass(frozen=True)
 class Augmentation:
     """The paper's augmentation ranges (Sec. III.C); ``mirror``: probability of mirroring a pair left-right
-    in the patch (not the paper's; off by default)."""
+    in the patch; ``elastic_px``: RMS displacement (patch px) of a smooth random warp of each pair
+    (:func:`~.patches.elastic_field`, correlation :data:`ELASTIC_CORRELATION_PX`) that gives every pair
+    vertebra shapes of its own (neither is the paper's; both off by default)."""
 
     shift_mm: float = 5.0
     scale: tuple = (0.9, 1.1)
     rotation_deg: float = 20.0
     endplate_deg: float = 5.0
     mirror: float = 0.0
+    elastic_px: float = 0.0
 
 
 NO_AUGMENTATION = Augmentation(0.0, (1.0, 1.0), 0.0, 0.0)
@@ -318,15 +322,19 @@ class PairSampler:
         (the full standard radiograph) is cropped instead of a randomised formation when given."""
         data = self.variants[k]
         a, px_per_mm = self._geometry(data, level, rng)
+        field = (elastic_field(self.size, self.augmentation.elastic_px, ELASTIC_CORRELATION_PX, rng)
+                 if self.augmentation.elastic_px > 0 else None)
+        warp = (lambda p: p) if field is None else (lambda p: warp_elastic(p, field))  # noqa: E731
         if display is not None:
-            xray = crop_patch(display, a, self.size)
+            xray = warp(crop_patch(display, a, self.size))
         else:
             soft = crop_patch(data.soft[self.view], a, self.size)
             bone = crop_patch(data.bone[self.view], a, self.size)
             if self.context_shift_mm > 0:
                 soft, bone = self._shifted_context(data, a, soft, bone, px_per_mm, rng)
-            xray = randomised_xray(soft, bone, rng, self.appearance)
-        target = self.target(k, level, a)
+            # warped before the radiograph is formed, so that its noise is not resampled
+            xray = randomised_xray(warp(soft), warp(bone), rng, self.appearance)
+        target = warp(self.target(k, level, a))
         if self.augmentation.endplate_deg > 0:
             e = self.augmentation.endplate_deg
             h = endplate_homography(self.size, rng.uniform(-e, e), rng.uniform(-e, e))

@@ -70,3 +70,28 @@ def warp_patch(patch, h):
     out = [cv2.warpPerspective(ch, h, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
            for ch in flat]
     return np.stack(out).reshape(p.shape)
+
+
+def elastic_field(size, rms_px, correlation_px, rng):
+    """A smooth random displacement field (2, size, size) in patch px: white noise blurred by a Gaussian of
+    ``correlation_px``, scaled to an RMS displacement of ``rms_px`` per axis (seeded by ``rng``)."""
+    import cv2
+
+    noise = rng.standard_normal((2, size, size)).astype(np.float32)
+    field = np.stack([cv2.GaussianBlur(n, (0, 0), correlation_px, borderType=cv2.BORDER_REFLECT) for n in noise])
+    return field * (rms_px / max(float(np.sqrt((field ** 2).mean())), 1e-12))
+
+
+def warp_elastic(patch, field):
+    """A (..., size, size) patch sampled at pixel + ``field`` (2, size, size: du, dv) (bilinear, edge values
+    outside), the same for X-ray and DRR channels so that the pair stays identical."""
+    import cv2
+
+    p = np.asarray(patch, np.float32)
+    size = p.shape[-1]
+    v, u = np.mgrid[0:size, 0:size].astype(np.float32)
+    map_u, map_v = u + field[0], v + field[1]
+    flat = p.reshape(-1, p.shape[-2], size)
+    out = [cv2.remap(ch, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) for ch in flat]
+    return np.stack(out).reshape(p.shape)
+

@@ -41,6 +41,9 @@ def add_arguments(parser):
                              "cannot be placed by its surroundings (default 0: off)")
     parser.add_argument("--mirror", type=check.real(0.0, 1.0), default=0.0,
                         help="probability of mirroring a training pair left-right in the patch (default 0: off)")
+    parser.add_argument("--elastic-px", type=check.real(0.0, 16.0), default=0.0,
+                        help="RMS displacement (patch px) of a smooth random warp applied to each training pair, "
+                             "input and target alike (default 0: off)")
     parser.add_argument("--input-highpass", type=check.real(0.0, 64.0), default=0.0, metavar="PX",
                         help="high-pass the network input: subtract its Gaussian blur of this sigma in patch pixels "
                              "before z-scoring, so the large-scale soft-tissue layout is gone (default 0: off)")
@@ -94,7 +97,8 @@ def run(args):
     val_data = ds.load_variants(ds.VALIDATION_SEEDS, progress=progress)
     levels = sort_cranial_to_caudal(set().union(*(d.models for d in train_data)))
     train_levels = [lv for lv in levels if lv not in ds.HELD_OUT_LEVELS]
-    augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm, mirror=args.mirror)
+    augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm, mirror=args.mirror,
+                           elastic_px=args.elastic_px)
     align = args.crop_alignment == "vertebra"
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
                              render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm,
@@ -115,6 +119,7 @@ def run(args):
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
                 "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
                 "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
+                "elastic_px": args.elastic_px,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
                 "input_highpass_px": args.input_highpass, "resumed_from_iteration": resumed_from,
                 "data_version": ds.DATA_VERSION,
