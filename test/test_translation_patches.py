@@ -119,7 +119,6 @@ def test_mirror_augmentation_mirrors_input_and_target_alike():
     assert abs(_peak(xm[0])[0] - _peak(x[0])[0]) > 5        # the dot did move: it is off the mirror axis
 
 
-
 def test_elastic_field_has_the_asked_amplitude_and_warps_a_marker_by_it():
     rng = np.random.default_rng(2)
     field = elastic_field(SIZE, 3.0, 8.0, rng)
@@ -153,6 +152,7 @@ def test_elastic_augmentation_warps_input_and_target_alike(monkeypatch):
     np.testing.assert_allclose(ye, warp_elastic(y, field), atol=1e-5)
     assert np.corrcoef(xe.ravel(), warp_elastic(x, field).ravel())[0, 1] > 0.99   # z-scoring clips the dot
     assert np.abs(ye - y).max() > 1.0 and np.linalg.norm(_peak(xe[0]) - _peak(x[0])) > 0.5   # it did warp
+
 
 @pytest.mark.parametrize("align", [True, False])
 def test_pair_sampler_crops_with_its_alignment(align):

@@ -94,4 +94,3 @@ def warp_elastic(patch, field):
     flat = p.reshape(-1, p.shape[-2], size)
     out = [cv2.remap(ch, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) for ch in flat]
     return np.stack(out).reshape(p.shape)
-
