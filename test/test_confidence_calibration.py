@@ -46,6 +46,19 @@ def test_isotonic_regression_is_monotone_and_pools_violators():
     np.testing.assert_allclose(np.interp([1, 2.5, 6], kx, kp), [0.0, 1 / 3, 1.0])
 
 
+def test_pseudo_counts_keep_finite_blocks_off_0_and_1():
+    """Laplace's rule on the pooled blocks: 3 bad then 4 good fits -> 1/5 and 5/6, not 0 and 1; a small block
+    that would overtake a larger one above it is held level (still non-decreasing)."""
+    kx, kp = isotonic([1, 2, 3, 4, 5, 6, 7], [0, 0, 0, 1, 1, 1, 1], pseudo_counts=2.0)
+    np.testing.assert_allclose(np.interp([1, 7], kx, kp), [1 / 5, 5 / 6])
+    # blocks 0/1, 1/8, 1/1 -> 1/3, 2/10, 2/3: the second is held at the first's 1/3
+    _, kp = isotonic(np.arange(10), [0, 1, 0, 0, 0, 0, 0, 0, 0, 1], pseudo_counts=2.0)
+    np.testing.assert_allclose(kp, [1 / 3] * 4 + [2 / 3] * 2)
+    x, good = _synthetic_fits(400, 0)
+    p = fit_calibration(x, good).probability(x)
+    assert 0 < p.min() and p.max() < 1
+
+
 def test_fitted_calibration_separates_and_round_trips():
     x, good = _synthetic_fits(400, 0)
     cal = fit_calibration(x, good, max_false_ok=0.05, provenance={"what": "synthetic"})

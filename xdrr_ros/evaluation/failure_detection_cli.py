@@ -109,6 +109,8 @@ def run(args):
         "levels": list(dict.fromkeys(r["level"] for r in cal_rows)),
         "translator_weights_exported": weights, "date": datetime.date.today().isoformat(),
         "registered_model": REGISTERED_MODEL[args.mode]}
+    if args.from_cases:
+        provenance["refit_from_cases"] = str(args.from_cases)
     cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, args.mode)
     doc["wall_seconds"] = time.perf_counter() - t0
     out.write_text(json.dumps(doc, indent=1))

@@ -28,6 +28,7 @@ import numpy as np
 FEATURES = ("ncc_min", "ncc_mean", "ncc_gap", "smoothed_ncc_min", "translation_share", "rotation_share",
             "at_bound", "converged")
 SMOOTH_SIGMA_PX = 2.0
+PSEUDO_COUNTS = 2.0   # of the isotonic blocks (:func:`isotonic`): P(error < 2 mm) never 0 or 1 from finite data
 SCORE_FEATURE = "smoothed_ncc_min"
 SHIPPED_CALIBRATIONS = {"rigid": pathlib.Path(__file__).with_name("calibration.json"),
                         "nonrigid": pathlib.Path(__file__).with_name("calibration_nonrigid.json")}
@@ -87,8 +88,9 @@ class ConfidenceCalibration:
     """P(error < 2 mm) of a fit from its score (the smoothed NCC of the worse view) with the OK threshold.
 
     A fit that ended on a bound or did not stabilise gets probability 0 (gated out). Otherwise the
-    probability is the isotonic (non-decreasing) regression of 'good' on the score over the calibration fits
-    (``knots``: score -> probability, linear in between); OK needs ``score >= score_threshold``."""
+    probability is the isotonic (non-decreasing) regression of 'good' on the score over the calibration fits,
+    each block's share smoothed by :data:`PSEUDO_COUNTS` (``knots``: score -> probability, linear in between);
+    OK needs ``score >= score_threshold``."""
 
     knots_score: tuple
     knots_probability: tuple
@@ -136,21 +138,25 @@ class ConfidenceCalibration:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
-def isotonic(x, y):
-    """Knots (x, p) of the non-decreasing least-squares fit of y on x (pool adjacent violators)."""
+def isotonic(x, y, pseudo_counts=0.0):
+    """Knots (x, p) of the non-decreasing least-squares fit of y on x (pool adjacent violators; equal
+    neighbours pool too, so each block is a level of the fit). With ``pseudo_counts`` a > 0 each block's mean
+    s / n becomes (s + a / 2) / (n + a) (a = 2: Laplace's rule of succession, so that a finite block of
+    all-good or all-bad fits claims neither 1 nor 0), made non-decreasing again where a small block would
+    overtake a larger one."""
     order = np.argsort(x, kind="stable")
     xs, ys = np.asarray(x, float)[order], np.asarray(y, float)[order]
     blocks = []  # [sum y, count, first x, last x]
     for xi, yi in zip(xs, ys):
         blocks.append([yi, 1, xi, xi])
-        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] > blocks[-1][0] / blocks[-1][1]:
+        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] >= blocks[-1][0] / blocks[-1][1]:  # ties pool too
             s, n, _, hi = blocks.pop()
             blocks[-1][0] += s
             blocks[-1][1] += n
             blocks[-1][3] = hi
     kx = [v for b in blocks for v in (b[2], b[3])]
-    kp = [b[0] / b[1] for b in blocks for _ in range(2)]
-    return np.array(kx), np.array(kp)
+    kp = [(b[0] + 0.5 * pseudo_counts) / (b[1] + pseudo_counts) for b in blocks for _ in range(2)]
+    return np.array(kx), np.maximum.accumulate(np.array(kp))
 
 
 def ok_threshold(scores, good, max_false_ok):
@@ -173,7 +179,8 @@ def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid
     if x.ndim != 2 or x.shape[1] != len(FEATURES) or len(x) != len(y) or len(x) < 2:
         raise ValueError(f"need features (n >= 2, {len(FEATURES)}) and n labels, got {x.shape}, {y.shape}")
     score, gated = score_and_gate(x)
-    kx, kp = isotonic(score[~gated], y[~gated]) if (~gated).any() else (np.array([0.0, 1.0]), np.zeros(2))
+    kx, kp = (isotonic(score[~gated], y[~gated], PSEUDO_COUNTS) if (~gated).any()
+              else (np.array([0.0, 1.0]), np.zeros(2)))
     thr = ok_threshold(np.where(gated, -np.inf, score), y, max_false_ok)
     info = {"max_false_ok": max_false_ok, "n": len(x), "n_good": int(y.sum()), "n_gated": int(gated.sum())}
     return ConfidenceCalibration(tuple(kx), tuple(kp), thr, metric, mode, FEATURES,
