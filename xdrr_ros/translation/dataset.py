@@ -324,17 +324,16 @@ class PairSampler:
         a, px_per_mm = self._geometry(data, level, rng)
         field = (elastic_field(self.size, self.augmentation.elastic_px, ELASTIC_CORRELATION_PX, rng)
                  if self.augmentation.elastic_px > 0 else None)
-        warp = (lambda p: p) if field is None else (lambda p: warp_elastic(p, field))  # noqa: E731
         if display is not None:
-            xray = warp(crop_patch(display, a, self.size))
+            xray = warp_elastic(crop_patch(display, a, self.size), field)
         else:
             soft = crop_patch(data.soft[self.view], a, self.size)
             bone = crop_patch(data.bone[self.view], a, self.size)
             if self.context_shift_mm > 0:
                 soft, bone = self._shifted_context(data, a, soft, bone, px_per_mm, rng)
             # warped before the radiograph is formed, so that its noise is not resampled
-            xray = randomised_xray(warp(soft), warp(bone), rng, self.appearance)
-        target = warp(self.target(k, level, a))
+            xray = randomised_xray(warp_elastic(soft, field), warp_elastic(bone, field), rng, self.appearance)
+        target = warp_elastic(self.target(k, level, a), field)
         if self.augmentation.endplate_deg > 0:
             e = self.augmentation.endplate_deg
             h = endplate_homography(self.size, rng.uniform(-e, e), rng.uniform(-e, e))

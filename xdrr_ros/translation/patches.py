@@ -84,10 +84,13 @@ def elastic_field(size, rms_px, correlation_px, rng):
 
 def warp_elastic(patch, field):
     """A (..., size, size) patch sampled at pixel + ``field`` (2, size, size: du, dv) (bilinear, edge values
-    outside), the same for X-ray and DRR channels so that the pair stays identical."""
+    outside), the same for X-ray and DRR channels so that the pair stays identical; ``field`` None: the patch
+    as it is."""
     import cv2
 
     p = np.asarray(patch, np.float32)
+    if field is None:
+        return p
     size = p.shape[-1]
     v, u = np.mgrid[0:size, 0:size].astype(np.float32)
     map_u, map_v = u + field[0], v + field[1]

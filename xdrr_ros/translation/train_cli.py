@@ -78,8 +78,7 @@ def run(args):
 
     from ..anatomy.labels import sort_cranial_to_caudal
     from . import dataset as ds
-    from .networks import UNetGenerator
-    from .training import TrainConfig, train
+    from .training import TrainConfig, make_generator, train
     from .translator import export_weights, weights_path
 
     _validate(args)
@@ -110,7 +109,7 @@ def run(args):
     print(f"run folder: {run_dir}")
     if args.export:
         best = torch.load(run_dir / "best.pt", weights_only=False)
-        g = UNetGenerator(ngf=args.ngf, depth=args.size.bit_length() - 1)
+        g = make_generator(config)
         g.load_state_dict(best["g"])
         path = weights_path(args.view) if args.export == "package" else args.export
         meta = {"patch_size": args.size, "dilation": 2.0, "ngf": args.ngf, "ndf": args.ndf,

@@ -49,6 +49,13 @@ def to_network(drr_mm):
     return np.clip(2.0 * np.asarray(drr_mm, np.float32) / DRR_SCALE_MM - 1.0, -1.0, 1.0)
 
 
+def make_generator(config):
+    """The (untrained) generator of a :class:`TrainConfig`: down to 1x1 (depth log2 of the patch size)."""
+    from .networks import UNetGenerator
+
+    return UNetGenerator(ngf=config.ngf, depth=int(config.size).bit_length() - 1)
+
+
 def from_network(y):
     """The generator's output -> DRR values (mm), >= 0."""
     return np.maximum((np.asarray(y, np.float32) + 1.0) * (0.5 * DRR_SCALE_MM), 0.0)
@@ -60,11 +67,10 @@ class _Run:
     def __init__(self, config, device):
         import torch
 
-        from .networks import PatchDiscriminator, UNetGenerator, init_weights
+        from .networks import PatchDiscriminator, init_weights
 
         torch.manual_seed(config.seed)
-        depth = int(round(np.log2(config.size)))
-        self.g = UNetGenerator(ngf=config.ngf, depth=depth).to(device)
+        self.g = make_generator(config).to(device)
         self.d = PatchDiscriminator(ndf=config.ndf).to(device)
         init_weights(self.g)
         init_weights(self.d)
