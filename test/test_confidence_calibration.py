@@ -237,3 +237,26 @@ def test_rates_count_detections_and_false_alarms():
     r = fd.rates(rows)
     assert (r["n_good"], r["n_bad"], r["detected"], r["false_alarms"], r["ok_above_2mm"]) == (2, 3, 2, 1, 1)
     assert r["detection_rate"] == pytest.approx(2 / 3) and r["false_alarm_rate"] == pytest.approx(0.5)
+
+
+def test_a_refit_from_stored_cases_reproduces_the_shipped_calibration(tmp_path, monkeypatch):
+    """``xdrr evaluate failures --from-cases`` refits from the cases alone: no translator is loaded, the
+    weights' stamps and the wall time are those of the run that made the cases, and the shipped calibration
+    (itself refit from these cases) comes back."""
+    import json
+    import pathlib
+
+    import xdrr_ros.translation.translator as translator
+    from xdrr_ros.cli import main
+
+    monkeypatch.setattr(translator, "Translator", lambda *a, **k: pytest.fail("a refit loaded the translator"))
+    cases = pathlib.Path(__file__).resolve().parents[1] / "docs" / "results" / "failure_detection.json"
+    out = tmp_path / "refit.json"
+    assert main(["evaluate", "failures", "--from-cases", str(cases), "--json", str(out),
+                 "--write-calibration", str(tmp_path / "cal.json")]) == 0
+    earlier, doc = json.loads(cases.read_text()), json.loads(out.read_text())
+    assert doc["wall_seconds"] == earlier["wall_seconds"] and doc["refit_wall_seconds"] < doc["wall_seconds"]
+    refit, shipped = ConfidenceCalibration.from_json((tmp_path / "cal.json").read_text()), load_calibration()
+    assert refit.provenance["translator_weights_exported"] == shipped.provenance["translator_weights_exported"]
+    assert refit.score_threshold == shipped.score_threshold
+    np.testing.assert_array_equal(refit.knots_probability, shipped.knots_probability)

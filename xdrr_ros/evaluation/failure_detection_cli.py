@@ -48,7 +48,8 @@ def add_arguments(parser):
                         help="share of bad calibration fits allowed to be OK (default 0: none)")
     parser.add_argument("--json", type=check.output_file, required=True, help="output JSON path")
     parser.add_argument("--from-cases", type=check.input_path("file"),
-                        help="refit on the cases of an earlier run's JSON (no registration)")
+                        help="refit on the cases of an earlier run's JSON (no registration; its mode and "
+                             "provenance are kept, the options of new registrations are ignored)")
     parser.add_argument("--write-calibration", type=_calibration_target,
                         help="write the calibration to PATH ('package': the shipped file)")
 
@@ -76,24 +77,17 @@ def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance, mode="r
     return cal, doc
 
 
-def run(args):
-    from ..registration.calibration import SHIPPED_CALIBRATIONS
+def _run_cases(args):
+    """(calibration rows, test rows, provenance) of new registrations."""
     from ..translation import dataset as ds
     from ..translation.translator import Translator
     from .pipeline import default_workers
 
-    _check(args)
-    out = pathlib.Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
     levels = [lv.strip() for lv in args.levels.split(",") if lv.strip()] if args.levels else None
-    t0 = time.perf_counter()
     cal_seeds = ds.evaluation_seeds(args.calibration_seed, args.variants)
     test_seeds = ds.evaluation_seeds(args.seed, args.variants)
     translator = Translator()
-    if args.from_cases:
-        cases = json.loads(pathlib.Path(args.from_cases).read_text())["cases"]
-        cal_rows, test_rows = cases["calibration"], cases["test"]
-    elif args.mode == "rigid":
+    if args.mode == "rigid":
         levels = levels or list(DEFAULT_LEVELS)
         cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator)
         test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator)
@@ -101,21 +95,39 @@ def run(args):
         workers = args.workers or default_workers()
         cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator, workers)
         test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, translator, workers)
-    weights = {v: translator.metadata[v].get("exported") for v in translator.metadata}
     named = ("seed", "calibration_seed", "variants", "trials", "levels", "mode", "max_false_ok")
     provenance = {"command": "xdrr evaluate failures " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None and k in named),
         "calibration_variants": list(cal_seeds), "test_variants": list(test_seeds),
         "levels": list(dict.fromkeys(r["level"] for r in cal_rows)),
-        "translator_weights_exported": weights, "date": datetime.date.today().isoformat(),
-        "registered_model": REGISTERED_MODEL[args.mode]}
+        "translator_weights_exported": {v: translator.metadata[v].get("exported") for v in translator.metadata},
+        "date": datetime.date.today().isoformat(), "registered_model": REGISTERED_MODEL[args.mode]}
+    return cal_rows, test_rows, provenance
+
+
+def run(args):
+    from ..registration.calibration import SHIPPED_CALIBRATIONS
+
+    _check(args)
+    out = pathlib.Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if args.from_cases:   # a refit: the cases, their provenance, mode and wall time are the earlier run's
+        earlier = json.loads(pathlib.Path(args.from_cases).read_text())
+        cal_rows, test_rows = earlier["cases"]["calibration"], earlier["cases"]["test"]
+        mode = earlier["calibration"]["mode"]
+        provenance = {**earlier["calibration"]["provenance"], "refit_from_cases": str(args.from_cases),
+                      "date": datetime.date.today().isoformat()}
+    else:
+        cal_rows, test_rows, provenance = _run_cases(args)
+        mode = args.mode
+    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, mode)
+    doc["wall_seconds"] = earlier["wall_seconds"] if args.from_cases else time.perf_counter() - t0
     if args.from_cases:
-        provenance["refit_from_cases"] = str(args.from_cases)
-    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, args.mode)
-    doc["wall_seconds"] = time.perf_counter() - t0
+        doc["refit_wall_seconds"] = time.perf_counter() - t0
     out.write_text(json.dumps(doc, indent=1))
     if args.write_calibration:
-        path = (SHIPPED_CALIBRATIONS[args.mode] if args.write_calibration == "package"
+        path = (SHIPPED_CALIBRATIONS[mode] if args.write_calibration == "package"
                 else pathlib.Path(args.write_calibration))
         path.write_text(cal.to_json())
         print(f"calibration written to {path}")
