@@ -154,6 +154,41 @@ def test_elastic_augmentation_warps_input_and_target_alike(monkeypatch):
     assert np.abs(ye - y).max() > 1.0 and np.linalg.norm(_peak(xe[0]) - _peak(x[0])) > 0.5   # it did warp
 
 
+SPINE_Z_MM = (("T6", 50.0), ("T7", 25.0), ("T8", 0.0), ("T9", -25.0), ("T10", -50.0))
+
+
+@pytest.mark.parametrize("middle, hidden_level", [("T7", "T8"), ("T8", "T10")])
+def test_unsupervised_levels_carry_no_target_anywhere(middle, hidden_level):
+    """A held-out level's pixels (its silhouette dilated 2 px) are NaN in every channel of a pair it shows in,
+    as the neighbour or two levels away; everything else is the unmasked target."""
+    data = VariantData(0, {"pa": _view()}, {}, {}, {lv: _model(lv, z) for lv, z in SPINE_Z_MM})
+    dot = np.zeros((256, 256), np.float32)
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0)
+    _, plain = PairSampler([data], "pa", [middle], SIZE, still).pair(0, middle, np.random.default_rng(4), display=dot)
+    _, masked = PairSampler([data], "pa", [middle], SIZE, still, unsupervised_levels=(hidden_level, "L1")).pair(
+        0, middle, np.random.default_rng(4), display=dot)
+    hidden = np.isnan(masked)
+    assert hidden.any() and (hidden == hidden[:1]).all()                    # the same pixels in every channel
+    np.testing.assert_array_equal(masked[~hidden], plain[~hidden])
+    assert hidden[0][plain[1] > 1.0].mean() < 0.25                          # the middle but where it touches
+    if hidden_level == "T8":
+        assert np.isnan(masked[:, plain[2] > 0.0]).all()                    # all of the inferior neighbour
+
+
+def test_the_training_loss_ignores_unsupervised_pixels():
+    import torch
+
+    from xdrr_ros.translation.training import TrainConfig, _Run
+
+    run = _Run(TrainConfig(size=SIZE, ngf=4, ndf=4, gan_weight=0.0), "cpu")
+    x = torch.zeros((1, 1, SIZE, SIZE))
+    with torch.no_grad():
+        fake = run.g(x)
+    y = fake.clone()
+    y[..., :SIZE // 2] = float("nan")             # unsupervised half; the supervised half is exact
+    assert run.step(x, y, TrainConfig(size=SIZE, ngf=4, gan_weight=0.0))[0] == pytest.approx(0.0, abs=1e-6)
+
+
 @pytest.mark.parametrize("align", [True, False])
 def test_pair_sampler_crops_with_its_alignment(align):
     """Without augmentation the sampler's crop is exactly the vertebra's patch transform of its alignment

@@ -7,7 +7,8 @@ shape variation of :mod:`xdrr_ros.phantom.shape_variation` (so every variant has
 Splits by seed: :data:`TRAIN_SEEDS` (``--train-variants N``: the first N of :data:`TRAIN_SEED_POOL`),
 :data:`VALIDATION_SEEDS` (model selection); evaluations and the demo
 use other seeds. Splits by level: :data:`HELD_OUT_LEVELS` are never the middle vertebra of a training pair
-(they do appear, partly, as the superior / inferior neighbour of the adjacent levels' patches).
+(they do appear, partly, as the superior / inferior neighbour of the adjacent levels' patches, unless they are
+the sampler's ``unsupervised_levels``: the strict hold-out, where their pixels carry no target at all).
 
 Per variant and view the cache holds two line-integral images of the full detector (the ``soft`` and
 ``bone`` parts of :mod:`xdrr_ros.translation.appearance`, float16) and the ground-truth models (their varied
@@ -257,17 +258,45 @@ def standard_display(data, view, seed=0):
     return display_image(log_img)[0]
 
 
+PATCH_REACH = 2      # levels either side of the middle one that can show in its patch
+UNSUPERVISED_DILATION_PX = 2
+
+
+def patch_levels(level, models):
+    """The levels within :data:`PATCH_REACH` of ``level`` (itself included) that ``models`` holds."""
+    out, up, down = [level], level, level
+    for _ in range(PATCH_REACH):
+        up = up and neighbours(up)[0]
+        down = down and neighbours(down)[1]
+        out += [x for x in (up, down) if x]
+    return [x for x in out if x in models]
+
+
+def mask_unsupervised(target, silhouettes):
+    """``target`` (C, S, S) with NaN (no supervision) where ``silhouettes`` (S, S, the DRR of the levels
+    that must not be learnt) is > 0, dilated by :data:`UNSUPERVISED_DILATION_PX`."""
+    import cv2
+
+    k = 2 * UNSUPERVISED_DILATION_PX + 1
+    hidden = cv2.dilate((silhouettes > 0).astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    return np.where(hidden[None], np.float32(np.nan), target)
+
+
 class PairSampler:
     """Paired (input, target) patches of one view from variants (see module doc). Targets are DRR values
-    in mm, channels (superior, middle, inferior), zeros where a neighbour is absent."""
+    in mm, channels (superior, middle, inferior), zeros where a neighbour is absent. ``unsupervised_levels``:
+    NaN (no supervision, :func:`mask_unsupervised`) wherever one of them shows in the patch
+    (:func:`patch_levels`), in every channel: they are never learnt, not even as a neighbour or as the
+    background of a patch two levels away (the strict hold-out)."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
                  appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0,
-                 highpass_px=0.0):
+                 highpass_px=0.0, unsupervised_levels=()):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
         self.augmentation, self.appearance, self.align = augmentation, appearance, bool(align)
+        self.unsupervised = frozenset(unsupervised_levels)
         self.context_shift_mm, self.highpass_px = float(context_shift_mm), float(highpass_px)
         if self.context_shift_mm > 0 and not all(d.context for d in self.variants):
             raise ValueError("context_shift_mm needs variants loaded with their context (load_variants(context=True))")
@@ -303,18 +332,22 @@ class PairSampler:
                 for patch, ctx in zip((soft, bone), data.context[self.view])]
 
     def target(self, k, level, a):
-        """(3, size, size) ground-truth DRR patch of variant k's ``level`` in the patch of ``a``."""
+        """(4, size, size) ground-truth DRR patch of variant k's ``level`` in the patch of ``a``: the
+        superior, middle and inferior channels, then the DRR of the unsupervised levels in the patch (for
+        :func:`mask_unsupervised` once the pair is warped)."""
         data = self.variants[k]
         up, down = neighbours(level)
         trio = [x if x in data.models else None for x in (up, level, down)]
-        present = [x for x in trio if x is not None]
+        drawn = patch_levels(level, data.models) if self.unsupervised else [x for x in trio if x is not None]
         self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
-        imgs = self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None]) for x in present],
-                                            combine="channels")[0, 0]
-        out = np.zeros((3, self.size, self.size), np.float32)
+        imgs = dict(zip(drawn, self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None])
+                                                             for x in drawn], combine="channels")[0, 0]))
+        out = np.zeros((4, self.size, self.size), np.float32)
         for c, x in enumerate(trio):
             if x is not None:
-                out[c] = imgs[present.index(x)]
+                out[c] = imgs[x]
+        for x in self.unsupervised.intersection(drawn):
+            out[3] += imgs[x]
         return out
 
     def pair(self, k, level, rng, display=None):
@@ -340,6 +373,7 @@ class PairSampler:
             xray, target = warp_patch(xray, h), warp_patch(target, h)
         if self.augmentation.mirror > 0 and rng.uniform() < self.augmentation.mirror:
             xray, target = np.ascontiguousarray(xray[..., ::-1]), np.ascontiguousarray(target[..., ::-1])
+        target = mask_unsupervised(target[:3], target[3]) if self.unsupervised else target[:3]
         return normalise_patch(xray, highpass_sigma_px=self.highpass_px)[None], target
 
     def batch(self, n):
@@ -349,13 +383,15 @@ class PairSampler:
         return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 
-def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True, highpass_px=0.0):
+def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True, highpass_px=0.0,
+                unsupervised_levels=()):
     """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
     the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
-    augmentation; ``align`` / ``highpass_px``: the weights' ``crop_alignment`` / ``input_highpass_px``. Returns (inputs
-    (n, 1, S, S), targets (n, 3, S, S), [(seed, level)])."""
+    augmentation; ``align`` / ``highpass_px``: the weights' ``crop_alignment`` / ``input_highpass_px``;
+    ``unsupervised_levels`` as :class:`PairSampler`. Returns (inputs (n, 1, S, S), targets (n, 3, S, S),
+    [(seed, level)])."""
     sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed,
-                          align=align, highpass_px=highpass_px)
+                          align=align, highpass_px=highpass_px, unsupervised_levels=unsupervised_levels)
     rng = np.random.default_rng([seed, 17])
     displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
     pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]

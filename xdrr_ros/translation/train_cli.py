@@ -47,6 +47,10 @@ def add_arguments(parser):
     parser.add_argument("--input-highpass", type=check.real(0.0, 64.0), default=0.0, metavar="PX",
                         help="high-pass the network input: subtract its Gaussian blur of this sigma in patch pixels "
                              "before z-scoring, so the large-scale soft-tissue layout is gone (default 0: off)")
+    parser.add_argument("--strict-hold-out", action="store_true",
+                        help="the held-out levels carry no loss anywhere: not as the neighbour channel of an "
+                             "adjacent pair nor as the background of a patch two levels away (default: they are "
+                             "only never the middle vertebra of a training pair)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
@@ -99,11 +103,12 @@ def run(args):
     augmentation = replace(ds.Augmentation(), shift_mm=args.shift_mm, mirror=args.mirror,
                            elastic_px=args.elastic_px)
     align = args.crop_alignment == "vertebra"
+    unsupervised = ds.HELD_OUT_LEVELS if args.strict_hold_out else ()
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
                              render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm,
-                             highpass_px=args.input_highpass)
+                             highpass_px=args.input_highpass, unsupervised_levels=unsupervised)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align,
-                                     highpass_px=args.input_highpass)
+                                     highpass_px=args.input_highpass, unsupervised_levels=unsupervised)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
     run_dir, resumed_from = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
@@ -120,7 +125,8 @@ def run(args):
                 "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
                 "elastic_px": args.elastic_px,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
-                "input_highpass_px": args.input_highpass, "resumed_from_iteration": resumed_from,
+                "input_highpass_px": args.input_highpass, "unsupervised_levels": list(unsupervised),
+                "resumed_from_iteration": resumed_from,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",
                 "command": "xdrr " + " ".join(shlex.quote(a) for a in sys.argv[1:]),

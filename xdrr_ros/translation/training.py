@@ -2,7 +2,9 @@
 """pix2pix training of one view's translator (paper Sec. III.C, Fig. 5-6) on the paired phantom dataset.
 
 Losses (Isola et al.): generator ``BCE(D(x, G(x)), 1) + l1_weight * |G(x) - y|_1``, discriminator
-``(BCE(D(x, y), 1) + BCE(D(x, G(x)), 0)) / 2``; Adam (lr 2e-4, beta1 0.5), constant for the first half of the
+``(BCE(D(x, y), 1) + BCE(D(x, G(x)), 0)) / 2``; the L1 term over the supervised target pixels only (NaN:
+unsupervised, the strict hold-out of :class:`~.dataset.PairSampler`; the discriminator sees the generator's
+own output there); Adam (lr 2e-4, beta1 0.5), constant for the first half of the
 iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by :func:`to_network` (0 mm ->
 -1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
 
@@ -111,12 +113,14 @@ class _Run:
         import torch.nn.functional as F
 
         fake = self.g(x)
+        supervised = torch.isfinite(y)
+        loss_l1 = (fake - torch.nan_to_num(y)).abs()[supervised].mean()
         if not config.gan_weight:
             self.opt_g.zero_grad(set_to_none=True)
-            loss_l1 = F.l1_loss(fake, y)
             (config.l1_weight * loss_l1).backward()
             self.opt_g.step()
             return float(loss_l1.detach()), 0.0, 0.0
+        y = torch.where(supervised, y, fake.detach())   # the discriminator sees no unsupervised pixel as real
         self.opt_d.zero_grad(set_to_none=True)
         real_logit, fake_logit = self.d(x, y), self.d(x, fake.detach())
         loss_d = 0.5 * (F.binary_cross_entropy_with_logits(real_logit, torch.ones_like(real_logit))
@@ -126,14 +130,13 @@ class _Run:
         self.opt_g.zero_grad(set_to_none=True)
         logit = self.d(x, fake)
         loss_gan = F.binary_cross_entropy_with_logits(logit, torch.ones_like(logit))
-        loss_l1 = F.l1_loss(fake, y)
         (config.gan_weight * loss_gan + config.l1_weight * loss_l1).backward()
         self.opt_g.step()
         return float(loss_l1.detach()), float(loss_gan.detach()), float(loss_d.detach())
 
 
 def validation_l1_mm(generator, inputs, targets, batch=16):
-    """Mean absolute error (mm) of the generator (eval mode) over a fixed set."""
+    """Mean absolute error (mm) of the generator (eval mode) over a fixed set (NaN targets: not counted)."""
     import torch
 
     generator.eval()
@@ -142,7 +145,7 @@ def validation_l1_mm(generator, inputs, targets, batch=16):
     with torch.no_grad():
         for i in range(0, len(inputs), batch):
             pred = from_network(generator(torch.from_numpy(inputs[i:i + batch]).to(device)).cpu().numpy())
-            errs.append(np.abs(pred - targets[i:i + batch]).mean(axis=(1, 2, 3)))
+            errs.append(np.nanmean(np.abs(pred - targets[i:i + batch]), axis=(1, 2, 3)))
     generator.train()
     return float(np.concatenate(errs).mean())
 
