@@ -122,9 +122,9 @@ def run(args):
         cal_rows, test_rows, provenance = _run_cases(args)
         mode = args.mode
     cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, mode)
-    doc["wall_seconds"] = earlier["wall_seconds"] if args.from_cases else time.perf_counter() - t0
-    if args.from_cases:
-        doc["refit_wall_seconds"] = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    doc.update({"wall_seconds": earlier["wall_seconds"], "refit_wall_seconds": seconds} if args.from_cases
+               else {"wall_seconds": seconds})
     out.write_text(json.dumps(doc, indent=1))
     if args.write_calibration:
         path = (SHIPPED_CALIBRATIONS[mode] if args.write_calibration == "package"

@@ -338,7 +338,8 @@ class PairSampler:
         data = self.variants[k]
         up, down = neighbours(level)
         trio = [x if x in data.models else None for x in (up, level, down)]
-        drawn = patch_levels(level, data.models) if self.unsupervised else [x for x in trio if x is not None]
+        hidden = [x for x in patch_levels(level, data.models) if x in self.unsupervised and x not in trio]
+        drawn = [x for x in trio if x is not None] + hidden
         self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
         imgs = dict(zip(drawn, self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None])
                                                              for x in drawn], combine="channels")[0, 0]))
