@@ -91,6 +91,8 @@ def test_report_runs_each_command_and_writes_markdown(tmp_path):
     assert calls == [["evaluate", "update", "--updates", "1", "--seed", "3", "--json", str(tmp_path / "update.json")]]
     text = (tmp_path / "report.md").read_text()
     assert "| landmark_mean_mm | 0.5 |" in text and "| seconds_per_update | 1.25 |" in text
+    assert "`xdrr evaluate update --updates 1 --seed 3 --json OUT/update.json`" in text
+    assert "Made by `xdrr evaluate all --seed 3 --out OUT --only update` from " in text
 
 
 def test_report_reads_nested_figures():

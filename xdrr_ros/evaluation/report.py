@@ -4,11 +4,14 @@
 Runs Table I (translator quality), II (structure separation), III (target comparison), IV / V (the
 pipeline) and the intraoperative update through their own commands (reduced trial counts by default, the
 full counts with ``--full``), keeps each JSON and picture under ``DIR`` and writes ``DIR/report.md``: per
-experiment the exact command, its headline figures next to the paper's, links to the pictures.
+experiment the exact command (``OUT`` = that folder), its headline figures next to the paper's, links to the
+pictures; at the top the command, its UTC start and end and the machine's CPU count.
 """
 from __future__ import annotations
 
+import datetime
 import json
+import os
 import pathlib
 import time
 
@@ -26,7 +29,9 @@ EXPERIMENTS = {
                "Table II: isolated 0.0-0.3 mm; superimposed NCC 1.5-5.3 mm"),
     "table3": (("evaluate", "target"), ["--trials", "3", "--variants", "1"], ["--trials", "10", "--variants", "2"],
                ("mean_rms_mm.xray", "mean_rms_mm.translated", "success_rate.translated", "ok_above_2mm.translated"),
-               "Table III: GAN DRR target + NCC 1.1 mm RMS; X-ray target fails"),
+               "Table III, C7 / T8 / T12 / L4: real X-ray target SSD 9.5-10.4, NCC 9.3-10.5, NGI 3.5-9.6, "
+               "NCC_GRAD 2.2-6.9, NMI 10.3-12.5 mm (a realism check of the phantom's radiograph); GAN DRR target "
+               "NCC 0.8-1.4 (mean 1.1) mm"),
     "table4_5": (("evaluate", "pipeline"), ["--variants", "1"], ["--variants", "5"],
                  ("initial", "final", "cobb_error_deg", "avr_error_deg", "kyphosis_error_deg", "seconds_total",
                   "seconds_per_vertebra"),
@@ -83,7 +88,8 @@ def run(args, runner=None):
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = [n for n in (args.only.split(",") if args.only else EXPERIMENTS) if n]
-    parts = [f"# xdrr_ros evaluation report (seed {args.seed}, {'full' if args.full else 'reduced'} counts)", ""]
+    started = datetime.datetime.now(datetime.timezone.utc)
+    parts = []
     for name in names:
         words, reduced, full, _, paper = EXPERIMENTS[name]
         path = out / f"{name}.json"
@@ -92,8 +98,15 @@ def run(args, runner=None):
         rc = runner(argv)
         doc = json.loads(path.read_text()) if rc == 0 and path.exists() else None
         pictures = sorted(out.glob(f"{name}.*.png"))
-        parts.append(section(name, "xdrr " + " ".join(argv), doc, paper, pictures))
+        shown = ["OUT/" + pathlib.Path(a).name if a == str(path) else a for a in argv]
+        parts.append(section(name, "xdrr " + " ".join(shown), doc, paper, pictures))
         parts.append(f"({time.perf_counter() - t0:.0f} s, exit status {rc})\n")
-    (out / "report.md").write_text("\n".join(parts))
+    command = f"xdrr evaluate all --seed {args.seed} --out OUT" + (" --full" if args.full else "") + (
+        f" --only {args.only}" if args.only else "")
+    finished = datetime.datetime.now(datetime.timezone.utc)
+    head = [f"# xdrr_ros evaluation report (seed {args.seed}, {'full' if args.full else 'reduced'} counts)", "",
+            f"Made by `{command}` from {started:%Y-%m-%d %H:%M} to {finished:%H:%M} UTC on a {os.cpu_count()}-CPU "
+            "machine; OUT = this folder.", ""]
+    (out / "report.md").write_text("\n".join(head + parts))
     print(f"wrote {out / 'report.md'}")
     return 0
