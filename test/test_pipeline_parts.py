@@ -199,3 +199,28 @@ def test_load_case_gives_the_truth_of_the_requested_levels_only():
     assert sorted(views) == ["lat", "pa"] and displays is None
     gap = np.linalg.norm(truth["T5"].pose[:3, 3] - truth["T6"].pose[:3, 3])
     assert 15.0 < gap < 35.0                       # neighbouring thoracic body centres, mm
+
+
+@pytest.mark.parametrize("flags, case", [(["--seed", "1"], 1100), (["--seed", "1", "--validation"], 200)])
+def test_the_update_runs_on_the_evaluation_variant_or_the_first_validation_one(monkeypatch, tmp_path, flags, case):
+    """``xdrr evaluate update --validation`` takes the translator's first validation variant, never the
+    evaluation variant of ``--seed`` (stopped once the case is chosen)."""
+    from types import SimpleNamespace
+
+    from xdrr_ros import cli
+    from xdrr_ros.evaluation import pipeline
+
+    chosen = []
+
+    class Chosen(Exception):
+        pass
+
+    def load_case(seed, *args, **kwargs):
+        chosen.append(seed)
+        raise Chosen
+
+    monkeypatch.setattr(pipeline, "build_setup", lambda *a, **k: SimpleNamespace(templates={}, registrar=None))
+    monkeypatch.setattr(pipeline, "load_case", load_case)
+    with pytest.raises(Chosen):
+        cli.main(["evaluate", "update", "--targets", "oracle", "--json", str(tmp_path / "u.json"), *flags])
+    assert chosen == [case]
