@@ -98,7 +98,7 @@ def run(args, runner=None):
         rc = runner(argv)
         doc = json.loads(path.read_text()) if rc == 0 and path.exists() else None
         pictures = sorted(out.glob(f"{name}.*.png"))
-        shown = ["OUT/" + pathlib.Path(a).name if a == str(path) else a for a in argv]
+        shown = [f"OUT/{path.name}" if a == str(path) else a for a in argv]
         parts.append(section(name, "xdrr " + " ".join(shown), doc, paper, pictures))
         parts.append(f"({time.perf_counter() - t0:.0f} s, exit status {rc})\n")
     command = f"xdrr evaluate all --seed {args.seed} --out OUT" + (" --full" if args.full else "") + (
