@@ -347,8 +347,9 @@ class PairSampler:
         for c, x in enumerate(trio):
             if x is not None:
                 out[c] = imgs[x]
-        for x in self.unsupervised.intersection(drawn):
-            out[3] += imgs[x]
+        for x in drawn:
+            if x in self.unsupervised:
+                out[3] += imgs[x]
         return out
 
     def pair(self, k, level, rng, display=None):
