@@ -201,7 +201,7 @@ def test_pair_sampler_crops_with_its_alignment(align):
     data = VariantData(0, {"pa": view}, {}, {}, {"T8": model})
     still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0)
     sampler = PairSampler([data], "pa", ["T8"], SIZE, still, align=align)
-    a, px_per_mm = sampler._geometry(data, "T8", np.random.default_rng(0))
+    a, px_per_mm = sampler._geometry(view, data.models["T8"], np.random.default_rng(0))
     np.testing.assert_allclose(a, vertebra_patch_transform(view, model, SIZE, align=align)[0], atol=1e-12)
     assert px_per_mm == pytest.approx(SIZE / vertebra_patch_field_mm(model))
     assert np.allclose(a, vertebra_patch_transform(view, model, SIZE)[0]) != align
@@ -220,7 +220,7 @@ def test_context_shift_moves_the_surroundings_and_not_the_spine():
         data = VariantData(0, {"pa": view}, {"pa": zero}, {"pa": bone}, models,
                            context={"pa": (zero, context)})
         sampler = PairSampler([data], "pa", ["T8"], SIZE, still, context_shift_mm=6.0)
-        a, px_per_mm = sampler._geometry(data, "T8", np.random.default_rng(0))
+        a, px_per_mm = sampler._geometry(view, data.models["T8"], np.random.default_rng(0))
         before = crop_patch(bone, a, SIZE)
         _, after = sampler._shifted_context(data, a, crop_patch(zero, a, SIZE), before, px_per_mm,
                                             np.random.default_rng(4))

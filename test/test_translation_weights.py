@@ -61,8 +61,14 @@ def test_held_out_fixture_quality(translator):
             assert np.mean(ssim) > MIN_MIDDLE_SSIM[view], (view, ssim)
 
 
+def _inputs(translator, view, n, seed):
+    """Random network inputs (n, C, 128, 128) of the shipped weights of ``view``."""
+    c = translator.generators[view].config["in_channels"]
+    return np.random.default_rng(seed).normal(size=(n, c, 128, 128)).astype(np.float32)
+
+
 def test_deterministic_inference_is_bit_identical(translator):
-    x = np.random.default_rng(0).normal(size=(3, 128, 128)).astype(np.float32)
+    x = _inputs(translator, "pa", 3, 0)
     a, _ = translator.run_network("pa", x)
     b, _ = translator.run_network("pa", x)
     np.testing.assert_array_equal(a, b)
@@ -71,7 +77,7 @@ def test_deterministic_inference_is_bit_identical(translator):
 
 
 def test_uncertainty_passes_are_seeded_and_keep_the_prediction(translator):
-    x = np.random.default_rng(1).normal(size=(2, 128, 128)).astype(np.float32)
+    x = _inputs(translator, "lat", 2, 1)
     det, _ = translator.run_network("lat", x)
     pred, sd = translator.run_network("lat", x, uncertainty_passes=4, seed=3)
     _, sd2 = translator.run_network("lat", x, uncertainty_passes=4, seed=3)
@@ -134,4 +140,4 @@ def test_each_view_is_fed_the_input_high_pass_its_weights_were_trained_with(tmp_
         view = views[name]
         image = np.random.default_rng(2).uniform(0, 1, (view.height, view.width)).astype(np.float32)
         x, a = translator.crops(image, name, view, {"T8": model})["T8"]
-        np.testing.assert_array_equal(x, normalise_patch(crop_patch(image, a, 32), True, sigma))
+        np.testing.assert_array_equal(x, normalise_patch(crop_patch(image, a, 32), True, sigma)[None])

@@ -3,7 +3,8 @@
 
     tools/venv_exec.sh python tools/make_translator_fixture.py
 
-Per view: ``<view>_input`` (N, 128, 128) normalised X-ray patches and ``<view>_target`` (N, 3, 128, 128)
+Per view: ``<view>_input`` (N, C, 128, 128) network inputs (the normalised X-ray patch, then for prior-guided
+weights their prior channels) and ``<view>_target`` (N, 3, 128, 128)
 ground-truth DRR patches (mm), float16, for the translator's held-out levels of evaluation variant
 ``evaluation_seeds(0, 1)`` (never a training or validation variant); prints the shipped weights' middle-channel
 SSIM on them (the threshold in test/test_translation_weights.py sits below it).
@@ -27,10 +28,10 @@ def main():
     for view in ("pa", "lat"):
         x, y, keys = ds.fixed_pairs(data, view, ds.HELD_OUT_LEVELS, translator.size, seed=0,
                                     **translator.pair_settings(view))
-        pred, _ = translator.run_network(view, x[:, 0])
+        pred, _ = translator.run_network(view, x)
         ssim = [patch_scores(p, t, DRR_SCALE_MM)["middle"][0] for p, t in zip(pred, y)]
         print(view, keys, "middle SSIM", np.round(ssim, 4))
-        arrays[f"{view}_input"] = x[:, 0].astype(np.float16)
+        arrays[f"{view}_input"] = x.astype(np.float16)
         arrays[f"{view}_target"] = y.astype(np.float16)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(OUT, **arrays)

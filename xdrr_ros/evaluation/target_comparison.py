@@ -5,7 +5,9 @@
 Cases: K phantom variants never used in training (:func:`xdrr_ros.translation.dataset.evaluation_seeds`),
 their standard radiographs, the levels held out of the translator's training by default. Each trial
 displaces the ground-truth model about its own frame (U[-5, 5] mm, U[-10, 10] deg per axis, seeded, the
-same starts for every metric and target); the patch is cropped about the *displaced* model, as at run time.
+same starts for every metric and target); the patch is cropped about the *displaced* model, as at run time:
+the level's mean shape (the undeformed CT) at the start pose, its neighbours' mean shapes displaced as
+:func:`~xdrr_ros.translation.prior.displaced_prior` draws them (what a prior-guided translator sees).
 Targets: ``xray`` (the z-scored X-ray patch) or ``translated`` (the translator's middle channel; with
 ``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes). The model
 registered is the variant's ground-truth mesh (the paper's experiment isolates the target's effect; the
@@ -37,16 +39,17 @@ def uncertainty_weights(sd):
     return 1.0 / (1.0 + (sd / ref) ** 2)
 
 
-def _targets(translator, displays, views, model, uncertainty):
-    """{target: (patch views, images (V, S, S), weights or None)} for one initial model."""
+def _targets(translator, displays, views, label, initial, uncertainty):
+    """{target: (patch views, images (V, S, S), weights or None)} of ``label`` from the initial models
+    ``initial`` (it and its neighbours)."""
     from ..translation.appearance import normalise_patch
     from ..translation.patches import crop_patch
 
     size = translator.size
     pviews, xray, trans, sd = [], [], [], []
     for name, view in views.items():
-        out = translator.translate(displays[name], name, view, {model.label: model},
-                                   uncertainty_passes=uncertainty)[model.label]
+        out = translator.translate(displays[name], name, view, initial, uncertainty_passes=uncertainty,
+                                   labels=[label])[label]
         pviews.append(view.with_patch_transform(out.a, size, size))
         xray.append(normalise_patch(crop_patch(displays[name], out.a, size)))
         trans.append(out.image[1])
@@ -69,13 +72,16 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
     """The Table III document (see module doc)."""
     from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
+    from ..phantom.models import ct_vertebra_models
     from ..registration import VertebraRegistrar
     from ..translation import dataset as ds
+    from ..translation.prior import displaced_prior, trio
     from ..translation.translator import Translator
 
     translator = Translator()
     levels = list(levels or ds.HELD_OUT_LEVELS)
     data = ds.load_variants(ds.case_seeds(seed, variants, validation))
+    templates = ct_vertebra_models()
     starts = random_starts(trials, seed)
     registrar = VertebraRegistrar(trial_config(seed))
     per_trial = []
@@ -88,12 +94,16 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
             registrar.add_model(name, gt.mesh, gt.landmarks_local)
             truth = gt.landmarks_world()
             for k, dv in enumerate(starts):
-                init = VertebraModel(lv, gt.mesh, gt.landmarks_local, gt.pose @ pose_vector_to_matrix(dv))
-                cases = _targets(translator, displays, d.views, init, uncertainty)
+                start = gt.pose @ pose_vector_to_matrix(dv)
+                rng = np.random.default_rng([seed, d.seed, k, 5])
+                initial = {x: displaced_prior(templates[x], d.models[x].pose, rng)
+                           for x in trio(lv, d.models) if x not in (None, lv)}
+                initial[lv] = VertebraModel(lv, templates[lv].mesh, templates[lv].landmarks_local, start)
+                cases = _targets(translator, displays, d.views, lv, initial, uncertainty)
                 for target in targets:
                     pviews, images, weights = cases[target]
                     for metric in metrics:
-                        res = registrar.register(name, pviews, images, init.pose, weights=weights, metric=metric,
+                        res = registrar.register(name, pviews, images, start, weights=weights, metric=metric,
                                                  seed=seed * 1000 + k)
                         per_trial.append({"variant": d.seed, "level": lv, "trial": k, "target": target,
                                           "metric": metric, "rms_mm": landmark_rms(res.landmarks_world, truth),

@@ -101,7 +101,7 @@ def _summary(scores, leaks, pred_middles, truth_middles):
 
 
 def time_translator(translator, view, inputs, repeats=20):
-    """(ms per patch at batch 1, ms per patch batched) medians for normalised inputs (N, S, S)."""
+    """(ms per patch at batch 1, ms per patch batched) medians of the network alone for inputs (N, C, S, S)."""
     singles, batched = [], []
     translator.run_network(view, inputs[:1])
     for _ in range(repeats):
@@ -133,7 +133,7 @@ def run_translator_quality(variants=3, seed=0, progress=print, picture=None, vie
     for view in translator.generators:
         x, y, keys = ds.fixed_pairs(data, view, levels, translator.size, seed=seed,
                                     **translator.pair_settings(view))
-        pred, _ = translator.run_network(view, x[:, 0])
+        pred, _ = translator.run_network(view, x)
         doc[view] = {}
         for split in ("heldout", "train"):
             idx = [i for i, (_, lv) in enumerate(keys) if (lv in ds.HELD_OUT_LEVELS) == (split == "heldout")]
@@ -143,7 +143,7 @@ def run_translator_quality(variants=3, seed=0, progress=print, picture=None, vie
             progress(f"{view} {split:>7}: middle SSIM {doc[view][split]['ssim_mean']:.3f} +- "
                      f"{doc[view][split]['ssim_sd']:.3f}  NCC {doc[view][split]['ncc_mean']:.3f}  "
                      f"leak {doc[view][split]['middle_leak_share']:.3f}  (n={len(idx)})")
-        ms1, msb = time_translator(translator, view, x[:, 0])
+        ms1, msb = time_translator(translator, view, x)
         doc[view]["ms_per_patch"], doc[view]["ms_per_patch_batched"] = ms1, msb
         examples += [(view, keys[i], x[i, 0], pred[i], y[i]) for i, (s, lv) in enumerate(keys)
                      if lv in ds.HELD_OUT_LEVELS and s == data[0].seed]

@@ -21,7 +21,10 @@ crops of the weights before 2026-12-14 23:00), with the paper's augmentation (cr
 superior / middle / inferior ground-truth meshes), then one endplate homography (+-5 deg per endplate)
 applied to input and target alike: paired by construction. Input appearance randomised
 (:func:`randomised_xray`) or the phantom's standard radiograph (:func:`standard_display`, what ``xdrr
-simulate`` and the demo produce).
+simulate`` and the demo produce). With ``prior_templates`` (a prior-guided translator, :mod:`.prior`) the
+input also carries the mesh DRRs of the displaced mean shapes, the crop is about the displaced middle one,
+and the elastic and endplate warps change the X-ray and target only (the prior is what the pipeline
+believed, not the anatomy).
 """
 from __future__ import annotations
 
@@ -39,6 +42,8 @@ from ..geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
 from .patches import crop_patch, elastic_field, endplate_homography, warp_elastic, warp_patch
+from .prior import displaced_prior, prior_patch, trio
+from .training import to_network
 
 TRAIN_SEED_POOL = range(100, 200)          # seeds reserved for training variants (never evaluated on)
 TRAIN_SEEDS = tuple(TRAIN_SEED_POOL[:16])  # the default training set
@@ -291,7 +296,7 @@ class PairSampler:
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
                  appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0,
-                 highpass_px=0.0, unsupervised_levels=()):
+                 highpass_px=0.0, unsupervised_levels=(), prior_templates=None):
         from ..drr.renderer import MeshDRRRenderer
 
         self.variants, self.view, self.size = list(variants), view, int(size)
@@ -310,14 +315,16 @@ class PairSampler:
         for k, d in enumerate(self.variants):
             for lv, m in d.models.items():
                 self.renderer.add_object(f"{k}/{lv}", m.mesh)
+        self.prior_templates = dict(prior_templates or {})
+        for lv, m in self.prior_templates.items():
+            self.renderer.add_object(f"prior/{lv}", m.mesh)
 
-    def _geometry(self, data, level, rng):
-        """(crop transform, patch pixels per mm at the VBC) of one augmented crop."""
+    def _geometry(self, view, model, rng):
+        """(crop transform, patch pixels per mm at the VBC) of one augmented crop about ``model`` in ``view``."""
         aug = self.augmentation
         shift = rng.uniform(-aug.shift_mm, aug.shift_mm, 3)
         scale = rng.uniform(*aug.scale)
-        model = data.models[level]
-        a, _ = vertebra_patch_transform(data.views[self.view], model, self.size, shift_mm=shift, scale=scale,
+        a, _ = vertebra_patch_transform(view, model, self.size, shift_mm=shift, scale=scale,
                                         rotation_deg=rng.uniform(-aug.rotation_deg, aug.rotation_deg),
                                         align=self.align)
         return a, self.size / (vertebra_patch_field_mm(model) * scale)
@@ -336,15 +343,14 @@ class PairSampler:
         superior, middle and inferior channels, then the DRR of the unsupervised levels in the patch (for
         :func:`mask_unsupervised` once the pair is warped)."""
         data = self.variants[k]
-        up, down = neighbours(level)
-        trio = [x if x in data.models else None for x in (up, level, down)]
-        hidden = [x for x in patch_levels(level, data.models) if x in self.unsupervised and x not in trio]
-        drawn = [x for x in trio if x is not None] + hidden
+        labels = trio(level, data.models)
+        hidden = [x for x in patch_levels(level, data.models) if x in self.unsupervised and x not in labels]
+        drawn = [x for x in labels if x is not None] + hidden
         self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
         imgs = dict(zip(drawn, self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None])
                                                              for x in drawn], combine="channels")[0, 0]))
         out = np.zeros((4, self.size, self.size), np.float32)
-        for c, x in enumerate(trio):
+        for c, x in enumerate(labels):
             if x is not None:
                 out[c] = imgs[x]
         for x in drawn:
@@ -352,11 +358,22 @@ class PairSampler:
                 out[3] += imgs[x]
         return out
 
+    def _priors(self, data, level, rng):
+        """{label: displaced mean shape} of ``level`` and its neighbours (:mod:`.prior`), or None without
+        prior templates."""
+        if not self.prior_templates:
+            return None
+        return {x: displaced_prior(self.prior_templates[x], data.models[x].pose, rng)
+                for x in trio(level, data.models) if x is not None and x in self.prior_templates}
+
     def pair(self, k, level, rng, display=None):
-        """One (input (1, S, S) normalised, target (3, S, S) mm) pair of variant k's ``level``; ``display``
-        (the full standard radiograph) is cropped instead of a randomised formation when given."""
+        """One (input (C, S, S), target (3, S, S) mm) pair of variant k's ``level``: the normalised X-ray,
+        then with prior templates the :mod:`.prior` channels (the crop is then about the displaced middle
+        prior, as at run time); ``display`` (the full standard radiograph) is cropped instead of a randomised
+        formation when given."""
         data = self.variants[k]
-        a, px_per_mm = self._geometry(data, level, rng)
+        priors = self._priors(data, level, rng)
+        a, px_per_mm = self._geometry(data.views[self.view], priors[level] if priors else data.models[level], rng)
         field = (elastic_field(self.size, self.augmentation.elastic_px, ELASTIC_CORRELATION_PX, rng)
                  if self.augmentation.elastic_px > 0 else None)
         if display is not None:
@@ -373,27 +390,33 @@ class PairSampler:
             e = self.augmentation.endplate_deg
             h = endplate_homography(self.size, rng.uniform(-e, e), rng.uniform(-e, e))
             xray, target = warp_patch(xray, h), warp_patch(target, h)
+        x = normalise_patch(xray, highpass_sigma_px=self.highpass_px)[None]
+        if priors:
+            pview = data.views[self.view].with_patch_transform(a, self.size, self.size)
+            prior = prior_patch(self.renderer, pview, level, priors, key=lambda x: f"prior/{x}")
+            x = np.concatenate([x, to_network(prior)])
         if self.augmentation.mirror > 0 and rng.uniform() < self.augmentation.mirror:
-            xray, target = np.ascontiguousarray(xray[..., ::-1]), np.ascontiguousarray(target[..., ::-1])
+            x, target = np.ascontiguousarray(x[..., ::-1]), np.ascontiguousarray(target[..., ::-1])
         target = mask_unsupervised(target[:3], target[3]) if self.unsupervised else target[:3]
-        return normalise_patch(xray, highpass_sigma_px=self.highpass_px)[None], target
+        return x, target
 
     def batch(self, n):
-        """(inputs (n, 1, S, S), targets (n, 3, S, S)) drawn with the sampler's generator."""
+        """(inputs (n, C, S, S), targets (n, 3, S, S)) drawn with the sampler's generator."""
         picks = self.rng.integers(0, len(self.items), n)
         pairs = [self.pair(*self.items[i], self.rng) for i in picks]
         return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 
 def fixed_pairs(variants, view, levels, size=128, shift_mm=3.0, seed=0, align=True, highpass_px=0.0,
-                unsupervised_levels=()):
+                unsupervised_levels=(), prior_templates=None):
     """A deterministic evaluation set: every (variant, level) once, the standard radiograph cropped about
     the body centre moved by a seeded shift of up to ``shift_mm`` (as an initial model would be), no other
     augmentation; ``align`` / ``highpass_px``: the weights' ``crop_alignment`` / ``input_highpass_px``;
-    ``unsupervised_levels`` as :class:`PairSampler`. Returns (inputs (n, 1, S, S), targets (n, 3, S, S),
-    [(seed, level)])."""
+    ``unsupervised_levels``, ``prior_templates`` as :class:`PairSampler` (the crop shift then adds to the
+    prior's displacement). Returns (inputs (n, C, S, S), targets (n, 3, S, S), [(seed, level)])."""
     sampler = PairSampler(variants, view, levels, size, replace(NO_AUGMENTATION, shift_mm=shift_mm), seed=seed,
-                          align=align, highpass_px=highpass_px, unsupervised_levels=unsupervised_levels)
+                          align=align, highpass_px=highpass_px, unsupervised_levels=unsupervised_levels,
+                          prior_templates=prior_templates)
     rng = np.random.default_rng([seed, 17])
     displays = {k: standard_display(d, view, seed) for k, d in enumerate(sampler.variants)}
     pairs = [sampler.pair(k, lv, rng, display=displays[k]) for k, lv in sampler.items]

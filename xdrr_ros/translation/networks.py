@@ -46,7 +46,8 @@ def _up(cin, cout, norm=True, dropout=False):
 
 
 class UNetGenerator(nn.Module):
-    """X-ray patch (N, 1, S, S) -> DRR patch (N, 3, S, S) in [-1, 1], S = 2**depth."""
+    """X-ray patch (N, 1, S, S; with a shape prior (N, 4, S, S), :mod:`.prior`) -> DRR patch (N, 3, S, S) in
+    [-1, 1], S = 2**depth."""
 
     def __init__(self, in_channels=1, out_channels=3, ngf=24, depth=7):
         super().__init__()
@@ -75,7 +76,8 @@ class UNetGenerator(nn.Module):
 
 
 class PatchDiscriminator(nn.Module):
-    """(X-ray (N, 1, S, S), DRR (N, 3, S, S)) -> patch logits (N, 1, S/8 - 2, S/8 - 2)."""
+    """(generator input (N, C, S, S), DRR (N, 3, S, S)) -> patch logits (N, 1, S/8 - 2, S/8 - 2);
+    ``in_channels`` = C + 3."""
 
     def __init__(self, in_channels=4, ndf=32, n_layers=3):
         super().__init__()

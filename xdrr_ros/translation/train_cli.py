@@ -51,6 +51,10 @@ def add_arguments(parser):
                         help="the held-out levels carry no loss anywhere: not as the neighbour channel of an "
                              "adjacent pair nor as the background of a patch two levels away (default: they are "
                              "only never the middle vertebra of a training pair)")
+    parser.add_argument("--prior-input", action="store_true",
+                        help="prior-guided: the network also sees the mesh DRRs of the initial models (the levels' "
+                             "mean shapes, displaced as the pipeline's initial solution is) of the three vertebrae "
+                             "(xdrr_ros.translation.prior; default: the X-ray only)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
@@ -82,6 +86,7 @@ def run(args):
 
     from ..anatomy.labels import sort_cranial_to_caudal
     from . import dataset as ds
+    from .prior import PRIOR_CHANNELS, PRIOR_ROTATION_DEG, PRIOR_SHIFT_MM
     from .training import TrainConfig, make_generator, train
     from .translator import export_weights, weights_path
 
@@ -92,7 +97,7 @@ def run(args):
         use_ct_files(args.ct, args.labels)
     config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, ndf=args.ndf, batch=args.batch,
                          iterations=args.iterations, seed=args.seed, threads=args.threads,
-                         gan_weight=args.gan_weight)
+                         gan_weight=args.gan_weight, in_channels=1 + (PRIOR_CHANNELS if args.prior_input else 0))
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
     seeds = ds.training_seeds(args.train_variants)
     progress = not args.no_progress
@@ -104,11 +109,18 @@ def run(args):
                            elastic_px=args.elastic_px)
     align = args.crop_alignment == "vertebra"
     unsupervised = ds.HELD_OUT_LEVELS if args.strict_hold_out else ()
+    priors = None
+    if args.prior_input:
+        from ..phantom.models import ct_vertebra_models
+
+        priors = ct_vertebra_models(levels)   # the levels' mean shapes: the undeformed CT
     sampler = ds.PairSampler(train_data, args.view, train_levels, args.size, augmentation, seed=args.seed,
                              render_threads=args.threads or None, align=align, context_shift_mm=args.context_shift_mm,
-                             highpass_px=args.input_highpass, unsupervised_levels=unsupervised)
+                             highpass_px=args.input_highpass, unsupervised_levels=unsupervised,
+                             prior_templates=priors)
     val_x, val_y, _ = ds.fixed_pairs(val_data, args.view, train_levels, args.size, seed=args.seed, align=align,
-                                     highpass_px=args.input_highpass, unsupervised_levels=unsupervised)
+                                     highpass_px=args.input_highpass, unsupervised_levels=unsupervised,
+                                     prior_templates=priors)
     init = torch.load(f"{args.init_from}/best.pt", weights_only=False)["g"] if args.init_from else None
     run_dir, resumed_from = train(config, sampler, val_x, val_y, out, progress=progress, init_generator=init)
     print(f"run folder: {run_dir}")
@@ -126,6 +138,9 @@ def run(args):
                 "elastic_px": args.elastic_px,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,
                 "input_highpass_px": args.input_highpass, "unsupervised_levels": list(unsupervised),
+                "prior_input": bool(args.prior_input),
+                **({"prior_shift_mm": PRIOR_SHIFT_MM, "prior_rotation_deg": PRIOR_ROTATION_DEG}
+                   if args.prior_input else {}),
                 "resumed_from_iteration": resumed_from,
                 "data_version": ds.DATA_VERSION,
                 "ct": args.ct or "bundled (diffdrr 0.6.1 cxr.nii.gz)",

@@ -44,6 +44,7 @@ class TrainConfig:
     validate_every: int = 250
     seed: int = 0
     threads: int = 0          # torch threads; 0: all cores
+    in_channels: int = 1      # the X-ray, plus the 3 channels of a shape prior (:mod:`.prior`)
 
 
 def to_network(drr_mm):
@@ -55,7 +56,7 @@ def make_generator(config):
     """The (untrained) generator of a :class:`TrainConfig`: down to 1x1 (depth log2 of the patch size)."""
     from .networks import UNetGenerator
 
-    return UNetGenerator(ngf=config.ngf, depth=int(config.size).bit_length() - 1)
+    return UNetGenerator(in_channels=config.in_channels, ngf=config.ngf, depth=int(config.size).bit_length() - 1)
 
 
 def from_network(y):
@@ -73,7 +74,7 @@ class _Run:
 
         torch.manual_seed(config.seed)
         self.g = make_generator(config).to(device)
-        self.d = PatchDiscriminator(ndf=config.ndf).to(device)
+        self.d = PatchDiscriminator(in_channels=config.in_channels + 3, ndf=config.ndf).to(device)
         init_weights(self.g)
         init_weights(self.d)
         betas = (config.beta1, 0.999)

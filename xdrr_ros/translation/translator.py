@@ -106,6 +106,9 @@ class Translator:
         self.align = self._shared("crop_alignment", "image") == "vertebra"
         #: per view, the sigma (patch px) of the input high-pass the weights were trained with (0: none)
         self.highpass_px = {v: float(meta.get("input_highpass_px", 0.0)) for v, meta in self.metadata.items()}
+        #: prior-guided weights: the network also sees the models' mesh DRRs (:mod:`.prior`)
+        self.prior_input = bool(self._shared("prior_input", False))
+        self._prior_renderer, self._prior_meshes = None, {}
 
     def _shared(self, field, default):
         """The value of metadata ``field`` (``default`` where absent) that every view's weights agree on;
@@ -118,31 +121,60 @@ class Translator:
 
     def pair_settings(self, view_name):
         """Keyword arguments of :func:`~xdrr_ros.translation.dataset.fixed_pairs` / ``PairSampler`` that give
-        the inputs this view's weights expect (crop alignment, input high-pass)."""
-        return {"align": self.align, "highpass_px": self.highpass_px[view_name]}
+        the inputs this view's weights expect (crop alignment, input high-pass; for prior-guided weights the
+        bundled CT's undeformed models as the levels' mean shapes)."""
+        settings = {"align": self.align, "highpass_px": self.highpass_px[view_name]}
+        if self.prior_input:
+            from ..phantom.models import ct_vertebra_models
+
+            settings["prior_templates"] = ct_vertebra_models()
+        return settings
 
     def crop_transform(self, view, model):
         """3x3 full-image -> patch transform of ``model``'s crop in ``view`` (the weights' size, dilation and
         crop alignment)."""
         return vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)[0]
 
-    def crops(self, image, view_name, view, models, bone_bright=True):
-        """{label: (normalised input (S, S), A)} for the models (world poses) in view ``view_name``."""
+    def _prior(self, patch_view, label, models):
+        """The :mod:`.prior` channels (3, S, S) mm of ``label``'s patch: the DRRs of ``models`` (the initial
+        ones) of it and its neighbours."""
+        from ..drr.renderer import MeshDRRRenderer
+        from .prior import prior_patch, trio
+
+        if self._prior_renderer is None:
+            self._prior_renderer = MeshDRRRenderer()
+        for x in trio(label, models):
+            if x is not None and self._prior_meshes.get(x) is not models[x].mesh:
+                self._prior_renderer.add_object(x, models[x].mesh)
+                self._prior_meshes[x] = models[x].mesh
+        return prior_patch(self._prior_renderer, patch_view, label, models)
+
+    def crops(self, image, view_name, view, models, bone_bright=True, labels=None):
+        """{label: (network input (C, S, S), A)} for the models (world poses; ``labels``: only these, default
+        all) in view ``view_name``: the normalised X-ray patch, then for prior-guided weights the models'
+        :mod:`.prior` channels."""
+        from .training import to_network
+
         out = {}
-        for label, model in models.items():
-            a = self.crop_transform(view, model)
-            out[label] = (normalise_patch(crop_patch(image, a, self.size), bone_bright, self.highpass_px[view_name]),
-                          a)
+        for label in models if labels is None else labels:
+            a = self.crop_transform(view, models[label])
+            x = normalise_patch(crop_patch(image, a, self.size), bone_bright, self.highpass_px[view_name])[None]
+            if self.prior_input:
+                prior = self._prior(view.with_patch_transform(a, self.size, self.size), label, models)
+                x = np.concatenate([x, to_network(prior)])
+            out[label] = (x, a)
         return out
 
     def run_network(self, view_name, inputs, uncertainty_passes=0, seed=0):
-        """(prediction (N, 3, S, S) mm, SD (N, 3, S, S) mm or None) for normalised inputs (N, S, S)."""
+        """(prediction (N, 3, S, S) mm, SD (N, 3, S, S) mm or None) for network inputs (N, C, S, S) (or
+        X-ray patches (N, S, S) of weights without a prior)."""
         import torch
 
         from .networks import set_dropout
 
         g = self.generators[view_name]
-        x = torch.from_numpy(np.ascontiguousarray(inputs, np.float32)[:, None])
+        inputs = np.ascontiguousarray(inputs, np.float32)
+        x = torch.from_numpy(inputs[:, None] if inputs.ndim == 3 else inputs)
         with torch.no_grad():
             pred = from_network(g(x).numpy())
             if not uncertainty_passes:
@@ -156,13 +188,15 @@ class Translator:
                     set_dropout(g, False)
         return pred, samples.std(axis=0)
 
-    def translate(self, image, view_name, view, models, bone_bright=True, uncertainty_passes=0, seed=0):
+    def translate(self, image, view_name, view, models, bone_bright=True, uncertainty_passes=0, seed=0,
+                  labels=None):
         """{label: TranslatedPatch} for every model (VertebraModel, world pose; at run time the initial
-        models) in ``image`` (H, W) of view ``view_name`` (its ProjectionModel ``view``), batched."""
+        models; ``labels``: only these, the others being a prior-guided translator's neighbours) in ``image``
+        (H, W) of view ``view_name`` (its ProjectionModel ``view``), batched."""
         if view_name not in self.generators:
             raise TranslatorWeightsError(f"this translator has no weights for view '{view_name}' "
                                          f"(loaded: {sorted(self.generators)})")
-        crops = self.crops(image, view_name, view, models, bone_bright)
+        crops = self.crops(image, view_name, view, models, bone_bright, labels)
         if not crops:
             return {}
         labels = list(crops)
