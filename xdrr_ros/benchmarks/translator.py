@@ -1,9 +1,10 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """``xdrr bench translator``: median milliseconds per vertebra of ``Translator.translate`` (crop, input
-normalisation, network) for the 14 vertebrae of the real CT in one view, one vertebra per call (batch 1) and
-all of them in one call (batched), with the shipped weights' input high-pass and, as the baseline in the same
-process, without it (the same network; only the input filter differs; the rows alternate pass by pass), and the
-input normalisation alone. Timings on a shared CPU are noisy: compare rows of one run."""
+normalisation, the prior channels of prior-guided weights, network) for the 14 vertebrae of the real CT in one
+view, one vertebra per call (batch 1) and all of them in one call (batched), with the shipped weights' input
+high-pass and, as the baseline in the same process, without it (the same network; only the input filter
+differs; the rows alternate pass by pass), and the input normalisation alone. Timings on a shared CPU are
+noisy: compare rows of one run."""
 from __future__ import annotations
 
 import json
@@ -27,10 +28,10 @@ def add_arguments(parser):
 
 
 def _pass_ms(translate, image, calls):
-    """Wall time per vertebra (ms) of one pass of ``translate`` over ``calls`` (a list of {label: model})."""
+    """Wall time per vertebra (ms) of one pass of ``translate`` over ``calls`` (a list of label lists)."""
     t0 = time.perf_counter()
-    for models in calls:
-        translate(image, models)
+    for labels in calls:
+        translate(image, labels)
     return 1000.0 * (time.perf_counter() - t0) / sum(len(c) for c in calls)
 
 
@@ -56,12 +57,12 @@ def run(args):
     image = np.random.default_rng(0).uniform(0.0, 1.0, (view.height, view.width)).astype(np.float32)
     sigma = translator.highpass_px[args.view]
 
-    def translate(img, batch):
-        return translator.translate(img, args.view, view, batch)
+    def translate(img, labels):        # every model is there: a prior-guided translator sees the neighbours
+        return translator.translate(img, args.view, view, models, labels=labels)
 
-    translate(image, models)                                           # warm-up (allocations, thread pool)
+    translate(image, list(models))                                     # warm-up (allocations, thread pool)
     settings = {"weights_highpass": sigma, "no_highpass": 0.0}
-    calls = {"batch1": [{lv: m} for lv, m in models.items()], "batched": [models]}
+    calls = {"batch1": [[lv] for lv in models], "batched": [list(models)]}
     times = {(name, mode): [] for name in settings for mode in calls}
     for _ in range(args.repeats):                  # the settings alternate, so drift in the machine hits both
         for name, s in settings.items():
