@@ -8,6 +8,10 @@ float16 state, its architecture and metadata: split, patch size, training comman
 :class:`TranslatorWeightsError` says clearly when a file is missing or does not match the requested view or
 patch size.
 
+Weights whose metadata says ``prior_input`` (``xdrr train translator --prior-input``, :mod:`.prior`) also see
+the DRRs of the models passed to :meth:`Translator.translate` (at run time the initial models: mean shapes at
+their initial poses) and of their neighbours among them; ``labels`` then picks which to translate.
+
 Deterministic by default (eval mode: no dropout; instance normalisation has no running statistics), so the
 same input gives bit-identical output. ``uncertainty_passes = K > 0`` adds K stochastic passes with only the
 dropout layers active (seeded) and returns their per-pixel standard deviation (mm) next to the
