@@ -17,10 +17,10 @@ LANDMARKS = np.array([[-22.0, 10.0, 0.0], [-22.0, -10.0, 0.0], [0.0, 0.0, 11.0],
 SIZE = 64
 
 
-def _model(label, z_mm, offset=(0.0, 0.0, 0.0)):
+def _model(label, z_mm, offset=(0.0, 0.0, 0.0), radius=12.0):
     pose = np.eye(4)
     pose[:3, 3] = np.array([0.0, 0.0, z_mm]) + offset
-    return VertebraModel(label, sphere_mesh(radius=12.0, cortex=1.0, subdivisions=3), LANDMARKS, pose)
+    return VertebraModel(label, sphere_mesh(radius=radius, cortex=1.0, subdivisions=3), LANDMARKS, pose)
 
 
 def _view():

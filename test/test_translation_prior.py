@@ -5,35 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from xdrr_ros.anatomy.vertebra import VertebraModel
+from test_translation_patches import SIZE, _dot_image, _model, _peak, _view
 from xdrr_ros.drr.renderer import MeshDRRRenderer
-from xdrr_ros.drr.synthetic import sphere_mesh
 from xdrr_ros.geometry.patch import vertebra_patch_transform
 from xdrr_ros.geometry.pose import matrix_to_pose_vector
-from xdrr_ros.phantom.geometry import CArmGeometry, carm_view
 from xdrr_ros.translation.dataset import Augmentation, PairSampler, VariantData
 from xdrr_ros.translation.prior import displaced_prior, prior_patch
 from xdrr_ros.translation.training import from_network
 
-LANDMARKS = np.array([[-22.0, 10.0, 0.0], [-22.0, -10.0, 0.0], [0.0, 0.0, 11.0], [0.0, 0.0, -11.0]])
-SIZE = 64
 SPINE_Z_MM = (("T1", 50.0), ("T2", 25.0), ("T7", 30.0), ("T8", 0.0), ("T9", -30.0))
-
-
-def _model(label, z_mm, radius=12.0):
-    pose = np.eye(4)
-    pose[:3, 3] = (0.0, 0.0, z_mm)
-    return VertebraModel(label, sphere_mesh(radius=radius, cortex=1.0, subdivisions=3), LANDMARKS, pose)
-
-
-def _view():
-    return carm_view((0.0, -1.0, 0.0), (0.0, 0.0, -1.0), np.zeros(3), CArmGeometry().scaled(256))
-
-
-def _peak(img):
-    w = np.where(img > 0.5 * img.max(), img, 0.0)
-    vv, uu = np.mgrid[0:img.shape[0], 0:img.shape[1]]
-    return np.array([(uu * w).sum() / w.sum(), (vv * w).sum() / w.sum()])
 
 
 def test_prior_channels_are_the_models_drrs_and_zero_for_an_absent_neighbour():
@@ -82,9 +62,7 @@ def test_pair_sampler_crops_about_the_displaced_prior_and_pairs_it_with_the_trut
     data = VariantData(0, {"pa": view}, {}, {}, truth)
     still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0, endplate_deg=0.0)
     sampler = PairSampler([data], "pa", ["T8"], SIZE, still, prior_templates=templates)
-    u, v = view.project(truth["T8"].pose[:3, 3])
-    vv, uu = np.mgrid[0:256, 0:256]
-    dot = np.exp(-((uu - u) ** 2 + (vv - v) ** 2) / (2 * 1.5 ** 2)).astype(np.float32)
+    dot = _dot_image(view, truth["T8"].pose[:3, 3])
     offsets = []
     for k in range(4):
         x, y = sampler.pair(0, "T8", np.random.default_rng(k), display=dot)
@@ -139,3 +117,40 @@ def test_views_that_disagree_on_the_prior_input_are_a_clear_error(prior_weights)
 
     with pytest.raises(TranslatorWeightsError, match="prior_input"):
         Translator(weights_dir=prior_weights)
+
+
+def test_a_table3_trial_crops_about_the_mean_shape_at_the_start_and_displaced_neighbours():
+    from xdrr_ros.evaluation.target_comparison import trial_initial_models
+
+    truth = {lv: _model(lv, z) for lv, z in SPINE_Z_MM}
+    templates = {lv: _model(lv, z, radius=10.0) for lv, z in SPINE_Z_MM}
+    start = truth["T8"].pose.copy()
+    start[:3, 3] += (3.0, -2.0, 4.0)
+    initial = trial_initial_models("T8", start, truth, templates, np.random.default_rng(0))
+    assert sorted(initial) == ["T7", "T8", "T9"]
+    assert all(m.mesh is templates[lv].mesh for lv, m in initial.items())   # never the variant's own mesh
+    np.testing.assert_array_equal(initial["T8"].pose, start)
+    for lv in ("T7", "T9"):
+        dv = matrix_to_pose_vector(np.linalg.inv(truth[lv].pose) @ initial[lv].pose)
+        assert 0 < np.abs(dv[:3]).max() <= 5.0 and np.abs(dv[3:]).max() <= 10.0 + 1e-9
+
+
+def test_training_steps_on_prior_guided_pairs_fit_them():
+    """A generator and discriminator of 4 input channels train on the sampler's prior-guided batches: the L1
+    on a fixed batch falls."""
+    import torch
+
+    from xdrr_ros.translation.training import TrainConfig, _Run, to_network
+
+    view = _view()
+    truth = {lv: _model(lv, z) for lv, z in SPINE_Z_MM}
+    data = VariantData(0, {"pa": view}, {"pa": np.zeros((256, 256), np.float16)},
+                       {"pa": np.zeros((256, 256), np.float16)}, truth)
+    templates = {lv: _model(lv, z, radius=10.0) for lv, z in SPINE_Z_MM}
+    x, y = PairSampler([data], "pa", ["T8"], SIZE, Augmentation(), seed=1, prior_templates=templates).batch(2)
+    config = TrainConfig(size=SIZE, ngf=4, ndf=4, in_channels=4, gan_weight=1.0, lr=2e-3)
+    torch.manual_seed(0)
+    run = _Run(config, "cpu")
+    x, y = torch.from_numpy(x), torch.from_numpy(to_network(y))
+    losses = [run.step(x, y, config)[0] for _ in range(15)]
+    assert x.shape[1] == 4 and np.isfinite(losses).all() and losses[-1] < 0.7 * losses[0]

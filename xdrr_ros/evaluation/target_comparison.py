@@ -58,6 +58,19 @@ def _targets(translator, displays, views, label, initial, uncertainty):
     return {"xray": (pviews, np.stack(xray), None), "translated": (pviews, np.stack(trans), weights)}
 
 
+def trial_initial_models(level, start, truth, templates, rng):
+    """{label: VertebraModel} a trial crops about (module doc): ``level``'s mean shape (``templates``) at the
+    ``start`` pose, its neighbours' mean shapes at their ``truth`` poses displaced by
+    :func:`~xdrr_ros.translation.prior.displaced_prior` (seeded by ``rng``)."""
+    from ..anatomy.vertebra import VertebraModel
+    from ..translation.prior import displaced_prior, trio
+
+    initial = {x: displaced_prior(templates[x], truth[x].pose, rng)
+               for x in trio(level, truth) if x not in (None, level)}
+    initial[level] = VertebraModel(level, templates[level].mesh, templates[level].landmarks_local, start)
+    return initial
+
+
 def trial_config(seed):
     """The registration of every trial: the defaults, statuses as the registration node decides them (the
     shipped rigid calibration for NCC fits, the raw rule for the other metrics)."""
@@ -70,12 +83,10 @@ def trial_config(seed):
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
                           targets=TARGETS, progress=print, validation=False):
     """The Table III document (see module doc)."""
-    from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
     from ..phantom.models import ct_vertebra_models
     from ..registration import VertebraRegistrar
     from ..translation import dataset as ds
-    from ..translation.prior import displaced_prior, trio
     from ..translation.translator import Translator
 
     translator = Translator()
@@ -96,9 +107,7 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
             for k, dv in enumerate(starts):
                 start = gt.pose @ pose_vector_to_matrix(dv)
                 rng = np.random.default_rng([seed, d.seed, k, 5])
-                initial = {x: displaced_prior(templates[x], d.models[x].pose, rng)
-                           for x in trio(lv, d.models) if x not in (None, lv)}
-                initial[lv] = VertebraModel(lv, templates[lv].mesh, templates[lv].landmarks_local, start)
+                initial = trial_initial_models(lv, start, d.models, templates, rng)
                 cases = _targets(translator, displays, d.views, lv, initial, uncertainty)
                 for target in targets:
                     pviews, images, weights = cases[target]
