@@ -7,6 +7,7 @@ import pytest
 from xdrr_ros.anatomy.vertebra import VertebraModel
 from xdrr_ros.drr.synthetic import ap_lat_views
 from xdrr_ros.evaluation.synthetic import synthetic_vertebra
+from xdrr_ros.geometry.pose import pose_vector_to_matrix
 from xdrr_ros.spine import (centres_from_picks, clinical_measures, cobb_angles, confidence_weight, regularise,
                             spine_statistics, triangulate)
 from xdrr_ros.spine.regularisation import expected_landmark_rms_mm
@@ -112,6 +113,70 @@ def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one(
     assert moved(drift, 1, 0.4, centres) < 2.0               # with them: back within the detection noise (1.5)
     wrong = {lv: truth[lv].pose[:3, 3] + [0.0, 4.0, 0.0] for lv in truth}
     assert moved(np.zeros(3), 0, 0.97, wrong) < 0.3          # confident: the detections barely pull
+
+
+def _moved(models, motion):
+    """``models`` with their poses composed with the world motion (4 x 4)."""
+    return {lv: VertebraModel(lv, m.mesh, m.landmarks_local, motion @ m.pose) for lv, m in models.items()}
+
+
+def test_global_motion_is_recovered_from_the_registrations_despite_a_wrong_one():
+    """The spine's global motion between two pairs: a weighted rigid fit of the last landmarks onto the new
+    registrations, with one vertebra 15 mm off at full confidence and one of zero weight anywhere."""
+    from xdrr_ros.spine.update import global_motion
+
+    last, _ = _chain()
+    centre = np.mean([m.pose[:3, 3] for m in last.values()], axis=0)
+    motion = pose_vector_to_matrix([2.0, -1.5, 1.0, 1.5, -1.0, 2.0])
+    motion[:3, 3] += centre - motion[:3, :3] @ centre                       # about the spine's centre
+    new = _moved(last, motion)
+    new["T3"].pose[:3, 3] += [15.0, 0.0, 0.0]
+    new["T6"].pose[:3, 3] += [0.0, 40.0, 0.0]
+    weights = {lv: 1.0 for lv in new} | {"T6": 0.0}
+    g = global_motion(last, new, weights)
+    ref = np.array([m.landmarks_world() for lv, m in last.items() if lv not in ("T3", "T6")]).reshape(-1, 3)
+    off = np.linalg.norm((ref @ g[:3, :3].T + g[:3, 3]) - (ref @ motion[:3, :3].T + motion[:3, 3]), axis=1)
+    assert off.max() < 0.3, off.max()         # the outlier hardly pulls (Cauchy weight)
+    assert np.allclose(global_motion(last, new, {lv: 0.0 for lv in new}), np.eye(4))
+
+
+def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_confident_ones():
+    """The update's regularisation with the last result moved by the global motion as a prediction: poor
+    registrations (all 14 low confidence, each 4 mm off at random) end much nearer the truth than without
+    the prediction; a confident registration of a vertebra that really moved 2 mm against the others is
+    followed, not pulled back to the prediction."""
+    from xdrr_ros.spine.update import regularise_update
+
+    last, stats = _chain(14)
+    motion = pose_vector_to_matrix([1.5, 1.0, -2.0, 1.0, 1.0, -1.0])
+    truth = _moved(last, motion)
+    rng = np.random.default_rng(3)
+
+    def update(new, weights, with_prediction=True):
+        if with_prediction:
+            return regularise_update(stats, last, new, weights, motion_prior_sd_mm=1.5)
+        return regularise(stats, new, weights)
+
+    def error(reg, lv):
+        return float(np.linalg.norm(reg.models[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1).mean())
+
+    poor = _moved(last, motion)
+    for m in poor.values():
+        m.pose[:3, 3] += rng.normal(0.0, 4.0 / np.sqrt(3.0), 3)
+    weights = {lv: confidence_weight(1, 0.6) for lv in poor}
+    held, free = update(poor, weights), update(poor, weights, with_prediction=False)
+    own = np.mean([np.linalg.norm(poor[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1).mean()
+                   for lv in truth])
+    e_held, e_free = (np.mean([error(r, lv) for lv in truth]) for r in (held, free))
+    # measured: registrations 4.0 mm, without the prediction 2.6 mm, with it 1.7 mm (the global motion's own
+    # error from 14 poor registrations)
+    assert e_held < 0.5 * own and e_held < 0.75 * e_free, (own, e_free, e_held)
+    assert held.weights == free.weights == weights                 # the registrations' own weights are reported
+
+    truth["T4"].pose[:3, 3] += [0.0, 2.0, 0.0]                     # T4 moved against the others
+    exact = _moved(truth, np.eye(4))
+    reg = update(exact, {lv: confidence_weight(0, 0.97) for lv in exact})
+    assert error(reg, "T4") < 0.3 and max(reg.correction_mm.values()) < 0.3, reg.correction_mm
 
 
 def test_confidence_weights_are_inverse_error_variances_of_the_calibration():

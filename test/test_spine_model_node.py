@@ -53,8 +53,8 @@ class FakeCore:
             out[lv] = x[:3] / x[3]
         return out
 
-    def regularise(self, models, quality, centres=None):
-        self.centres = centres
+    def regularise(self, models, quality, centres=None, last=None):
+        self.centres, self.last = centres, last
         return models, [k for k, (s, _) in quality.items() if s == 1]
 
     def clinical(self, poses):
@@ -154,6 +154,20 @@ def test_registrations_give_the_spine(system):
     assert spin_until(ex, lambda: len(probe.spine) >= 2)
     np.testing.assert_allclose([node.core.centres[lv] for lv in LEVELS], [truth[lv].pose[:3, 3] for lv in LEVELS],
                                atol=1e-6)
+    assert node.core.last is None                         # the same stamp again: not an update
+    # a later pair (stamp 8): an update, regularised with the last spine instead of the (older) detections
+    later = VertebraRegistrationArray(header=make_header("xray_world", 8.0), registrations=arr.registrations)
+    probe.regs.publish(later)
+    assert spin_until(ex, lambda: len(probe.spine) >= 3)
+    assert node.core.centres is None and sorted(node.core.last) == sorted(LEVELS)
+    values = {kv.key: kv.value for kv in node.diagnostics.stage_status("regularisation").values}
+    assert values["observations"] == "last spine moved (update)"
+    probe.centres.publish(_centres_msg(truth))            # a new initialisation starts over
+    assert spin_until(ex, lambda: len(probe.models) >= 2)
+    probe.regs.publish(VertebraRegistrationArray(header=make_header("xray_world", 9.0),
+                                                 registrations=arr.registrations))
+    assert spin_until(ex, lambda: len(probe.spine) >= 4)
+    assert node.core.last is None and node.core.centres is not None
     # bad input: wrong number of centres, a pick in an unknown frame
     probe.centres.publish(PoseArray(header=make_header("xray_world"), poses=[Pose()]))
     probe.picks.publish(PointStamped(header=make_header("odom")))
@@ -174,10 +188,10 @@ def test_close_waits_for_the_regularisation_under_way(system):
         arr.registrations.append(r)
     started, plain = threading.Event(), node.core.regularise
 
-    def slow(models, quality, centres=None):
+    def slow(models, quality, centres=None, last=None):
         started.set()
         time.sleep(0.5)
-        return plain(models, quality, centres)
+        return plain(models, quality, centres, last)
 
     node.core.regularise = slow
     errors = []
@@ -237,6 +251,24 @@ def test_real_spine_core_when_installed(rclpy_context):
         pos = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in spine.vertebrae])
         assert np.abs(pos * 1000.0 - [truth[lv].pose[:3, 3] for lv in levels]).max() < 1.0
         assert np.isfinite(spine.kyphosis_t4_t12) and len(spine.axial_rotation) == len(levels)
+        # the next pair: the patient moved 4 mm and 2 deg; every registration follows with low confidence. The
+        # update follows the motion instead of pulling the spine back to the (older) detections
+        from xdrr_ros.anatomy.vertebra import VertebraModel
+        from xdrr_ros.geometry.pose import pose_vector_to_matrix
+
+        centre = np.mean([truth[lv].pose[:3, 3] for lv in levels], axis=0)
+        motion = pose_vector_to_matrix([4.0, 0.0, 0.0, 0.0, 2.0, 0.0])
+        motion[:3, 3] += centre - motion[:3, :3] @ centre
+        moved = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, motion @ m.pose) for lv, m in truth.items()}
+        arr = VertebraRegistrationArray(header=make_header("xray_world", 9.0))
+        for lv in levels:
+            r = VertebraRegistration(header=make_header("xray_world", 9.0), label=lv, status=1, confidence=0.85)
+            r.fitted = r.initial = vertebra_to_msg(moved[lv], make_header("xray_world", 9.0))
+            arr.registrations.append(r)
+        probe.regs.publish(arr)
+        assert spin_until(ex, lambda: len(probe.spine) >= 2, 60.0)
+        pos = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.spine[-1].vertebrae])
+        assert np.abs(pos * 1000.0 - [moved[lv].pose[:3, 3] for lv in levels]).max() < 0.5
     finally:
         ex.shutdown()
         node.destroy_node()

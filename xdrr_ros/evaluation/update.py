@@ -9,9 +9,11 @@ pair simulated with the same C-arm. Every vertebra is re-registered warm-started
 fitted shape (the shape model at the last coefficients, as a fixed mesh) at its last pose, rigid, with a
 smaller search (:data:`xdrr_ros.spine.update.UPDATE_SEARCH`; the core call
 :func:`xdrr_ros.spine.update.update_spine`), on the translator's middle channel of patches cropped about the
-last result; then regularised. Timed: translation + registration + regularisation of the update (the models of
-the last result are added to the registrar when it arrives, before the next pair: reported separately; the
-simulated radiographs are formed before, as the C-arm would deliver them, as in :mod:`.pipeline`).
+last result; then regularised, with the last result moved by the spine's global motion as a prediction of
+every vertebra (:func:`xdrr_ros.spine.update.regularise_update`; no detections: they predate the motion).
+Timed: translation + registration + regularisation of the update (the models of the last result are added to
+the registrar when it arrives, before the next pair: reported separately; the simulated radiographs are
+formed before, as the C-arm would deliver them, as in :mod:`.pipeline`).
 """
 from __future__ import annotations
 

@@ -19,12 +19,16 @@ The core it calls (issue 10, ``xdrr_ros.spine``) is reached through one small in
 
     core.initial_models(centres {label: (3,) mm})            -> {label: VertebraModel (mean shape, pose)}
     core.centres_from_picks([view_pa, view_lat], picks {label: (uv_pa, uv_lat)}) -> {label: (3,) mm}
-    core.regularise(models {label: VertebraModel}, quality {label: (status, NCC confidence)}, centres or None)
-                                                             -> ({label: VertebraModel}, [corrected labels])
+    core.regularise(models {label: VertebraModel}, quality {label: (status, NCC confidence)}, centres or None,
+                    last or None)                            -> ({label: VertebraModel}, [corrected labels])
 
 The body centres of the latest initialisation (3D or picked) go to the regularisation as a second
 observation of each vertebra (``xdrr_ros.spine.regularisation``): a low-confidence registration is held near
-its detection and its neighbours.
+its detection and its neighbours. A later pair (registrations stamped after the last spine, at most
+``update_max_age`` s) is an intraoperative update: the patient may have moved since the detections, so instead
+of them the last spine, moved by the global motion the new registrations show, is the second observation
+(``xdrr_ros.spine.update.regularise_update``, the core call of ``xdrr evaluate update``). New centres start
+over.
     core.clinical(poses {label: 4x4 mm})                     -> SpineReconstruction measure fields (rad)
 
 Configure builds it (the template statistics: the heavy part) and fails with an ERROR diagnostic when the
@@ -90,12 +94,17 @@ class SpineCore:
 
         return centres_from_picks(views, picks)[0]
 
-    def regularise(self, models, quality, centres=None):
-        """(regularised models, corrected labels); ``centres``: the body centres the models started from."""
+    def regularise(self, models, quality, centres=None, last=None):
+        """(regularised models, corrected labels); ``centres``: the body centres the models started from;
+        ``last``: the last regularised spine {label: VertebraModel} of an earlier pair (an update)."""
         from ..spine import confidence_weight, regularise
+        from ..spine.update import regularise_update
 
-        res = regularise(self.stats, models, {k: confidence_weight(*q) for k, q in quality.items()},
-                         centres=centres)
+        weights = {k: confidence_weight(*q) for k, q in quality.items()}
+        if last:
+            res = regularise_update(self.stats, last, models, weights)
+        else:
+            res = regularise(self.stats, models, weights, centres=centres)
         return res.models, list(res.corrected)
 
     def clinical(self, poses):
@@ -116,7 +125,10 @@ class SpineModelNode(ManagedNode):
         declare(self, "frame_id", DEFAULT_FRAME_ID, "world frame of centres, models and results")
         declare(self, "levels", DEFAULT_LEVELS, "labels of the body centres, cranial -> caudal, in input order")
         declare(self, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
-        self.core, self.last_spine, self._centres = None, None, None
+        declare(self, "update_max_age", 30.0, "registrations stamped at most this much (s) after the last spine are "
+                "an update: regularised with the last spine moved by the global motion, not the detections",
+                0.0, 86400.0)
+        self.core, self.last_spine, self._centres, self._last = None, None, None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
         self._work_lock = threading.Lock()
         self._library = MeshLibrary("phantom_ct")
@@ -220,7 +232,7 @@ class SpineModelNode(ManagedNode):
             models = self.core.initial_models(centres)
         except ValueError as e:
             return self._reject(f"initialisation from {source} failed: {e}", "xdrr/body_centres")
-        self._centres = centres
+        self._centres, self._last = centres, None   # a new initialisation starts over
         if lifecycle_state(self) == "active":
             self._pubs["models"].publish(vertebrae_to_array_msg(models.values(), make_header(self._p("frame_id"))))
         self.diagnostics.set(diag.OK, f"{len(models)} initial models from {source}",
@@ -250,14 +262,21 @@ class SpineModelNode(ManagedNode):
         if not models:
             return self._reject("xdrr/registrations: no usable registration", "xdrr/registrations")
         t0 = time.perf_counter()
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        last = None
+        if self._last is not None and 0.0 < stamp - self._last[0] <= float(self._p("update_max_age")):
+            last = self._last[1]
         try:
-            regularised, corrected = self.core.regularise(models, quality, self._centres)
+            regularised, corrected = self.core.regularise(models, quality, None if last else self._centres, last)
             fields = self.core.clinical({k: m.pose for k, m in regularised.items()})
         except ValueError as e:
             return self._reject(f"regularisation failed: {e}", "xdrr/registrations")
+        self._last = (stamp, regularised)
         self._publish(msg.header.stamp, regularised, corrected, fields)
         self.diagnostics.set(diag.OK, f"{len(regularised)} vertebrae regularised, {len(corrected)} corrected",
                              {"regularisation_s": f"{time.perf_counter() - t0:.3f}",
+                              "observations": "last spine moved (update)" if last else
+                              "body centres" if self._centres else "registrations only",
                               "corrected": " ".join(corrected)}, stage="regularisation")
         return None
 

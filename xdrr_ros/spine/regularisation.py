@@ -11,9 +11,12 @@ maps to the landmark RMS error r(c) that registrations of that NCC confidence ha
 (prior only). The body-centre detections that started the pipeline, when
 given, are a second observation of each vertebra (SD = the detector's, 2 mm by default): a confident
 registration (landmark SD 0.5 mm / sqrt(q)) outweighs them, a low-confidence one is held near its detection
-and its neighbours instead of being trusted. Each vertebra moves rigidly about its body centre; its
-registered shape and scale are kept. A vertebra is reported as corrected when its landmarks moved by more than
-``corrected_mm`` (RMS) from the registration.
+and its neighbours instead of being trusted. A prediction of every vertebra's landmarks (the update's
+result moved with the spine, :mod:`.update`), when given, is a further observation of them with its own SD:
+for least squares two isotropic observations of the same points are one at their precision-weighted mean
+with the summed precision, which is how it enters the fit. Each vertebra moves rigidly about its body
+centre; its registered shape and scale are kept. A vertebra is reported as corrected when its landmarks moved
+by more than ``corrected_mm`` (RMS) from the registration.
 """
 from __future__ import annotations
 
@@ -76,19 +79,27 @@ def result_weight(result):
 
 
 def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", centres=None,
-               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, **fit_kw):
+               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, predicted=None, sigma_predicted_mm=1.0, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
     (:func:`confidence_weight`) -> :class:`Regularisation`, the landmarks' SD that of a confident registration
     (:data:`SIGMA_LANDMARK_MM`, the one the weights are relative to); ``prior``: see
     :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth deformity is not pulled towards the
     template's posture); ``centres`` {label: (3,) mm}: the body-centre detections the initial models came
-    from, an independent observation with SD ``sigma_centre_mm`` (module doc)."""
+    from, an independent observation with SD ``sigma_centre_mm``; ``predicted`` {label: landmarks (4, 3) mm}:
+    a prediction of the landmarks with SD ``sigma_predicted_mm`` per axis (module doc)."""
     poses = {lv: m.pose for lv, m in models.items()}
     observed = {lv: m.landmarks_world() for lv, m in models.items()}
-    landmarks = {lv: (observed[lv], observed[lv]) for lv in models}
     weights = {lv: float(weights.get(lv, 0.0)) for lv in models}
+    landmarks = {lv: (observed[lv], observed[lv]) for lv in models}
+    fit_weights = dict(weights)
+    qp = (SIGMA_LANDMARK_MM / float(sigma_predicted_mm)) ** 2
+    for lv, p in (predicted or {}).items():
+        if lv in models:   # one observation at the precision-weighted mean, with the summed precision
+            q = weights[lv]
+            landmarks[lv] = (observed[lv], (q * observed[lv] + qp * np.asarray(p, float)) / (q + qp))
+            fit_weights[lv] = q + qp
     centres = {lv: np.asarray(c, float) for lv, c in (centres or {}).items() if lv in models}
-    fit = fit_spine(stats, poses, landmarks=landmarks, centres=centres, weights=weights,
+    fit = fit_spine(stats, poses, landmarks=landmarks, centres=centres, weights=fit_weights,
                     sigma_landmark_mm=SIGMA_LANDMARK_MM, sigma_centre_mm=sigma_centre_mm, prior=prior, **fit_kw)
     out, moved = {}, {}
     for lv, pose in fit.poses.items():

@@ -3,6 +3,12 @@
 every vertebra re-registered warm-started from the last result, rigidly, with a smaller search, then
 regularised. The call a registration node makes when it holds a recent result.
 
+The last result is not thrown away: between two pairs the spine moves mostly as a whole. The regularisation
+gets, beside the new registrations, the last result moved by the spine's global motion (:func:`global_motion`:
+a robust weighted rigid fit of the last landmarks onto the re-registered ones, over all vertebrae) as a
+prediction of every vertebra with SD :data:`MOTION_PRIOR_SD_MM`; a confident registration outweighs it, a
+poor one is held near it.
+
     registrar = SpineRegistrar(update_config(cfg), warm_models(last, shape_models), workers)  # on a result
     models, results, reg, seconds = update_spine(stats, registrar, last, targets)              # per new pair
 """
@@ -10,6 +16,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..anatomy.vertebra import VertebraModel
 from .regularisation import regularise, result_weight
@@ -22,6 +31,48 @@ from .regularisation import regularise, result_weight
 UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
                      sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=0, popsize=8,
                      tol_translation_mm=0.1, tol_rotation_deg=0.2, stages=(("coarse", 2), ("coarse", 1)))
+
+
+# SD (mm per axis) of the prediction (the last result moved by the global motion): the vertebrae's motion
+# relative to the spine between two pairs, and the part of the last result's error a new pair can correct.
+# Chosen on the update of the first validation variant (`xdrr evaluate update --validation`).
+MOTION_PRIOR_SD_MM = 1.5
+
+
+def global_motion(last, models, weights, scale_mm=3.0, iterations=10):
+    """Rigid 4 x 4 (world mm) taking the ``last`` landmarks onto those of the re-registered ``models`` (both
+    {label: VertebraModel}): weighted least squares over all landmarks (``scipy`` ``align_vectors``), each
+    vertebra weighted by its confidence weight (``weights`` {label: q}) times a Cauchy weight 1 / (1 + (r /
+    ``scale_mm``)^2) of its landmarks' RMS distance r from the fit (iterated: a wrong registration far off
+    hardly pulls); the identity when no vertebra has weight."""
+    labels = [lv for lv in models if lv in last]
+    a = np.array([last[lv].landmarks_world() for lv in labels], float).reshape(-1, 4, 3)
+    b = np.array([models[lv].landmarks_world() for lv in labels], float).reshape(-1, 4, 3)
+    q = np.array([max(float(weights.get(lv, 0.0)), 0.0) for lv in labels])
+    h, g = np.ones(len(labels)), np.eye(4)
+    for _ in range(iterations):
+        w = np.repeat(q * h, 4)
+        if w.sum() <= 0.0:
+            return np.eye(4)
+        ca, cb = w @ a.reshape(-1, 3) / w.sum(), w @ b.reshape(-1, 3) / w.sum()
+        rot = Rotation.align_vectors(b.reshape(-1, 3) - cb, a.reshape(-1, 3) - ca, weights=w)[0].as_matrix()
+        g = np.eye(4)
+        g[:3, :3], g[:3, 3] = rot, cb - rot @ ca
+        r = np.sqrt(((a @ rot.T + g[:3, 3] - b) ** 2).sum(-1).mean(-1))
+        h_new = 1.0 / (1.0 + (r / scale_mm) ** 2)
+        if np.allclose(h_new, h, atol=1e-3):
+            break
+        h = h_new
+    return g
+
+
+def regularise_update(stats, last, models, weights, motion_prior_sd_mm=MOTION_PRIOR_SD_MM):
+    """:func:`~xdrr_ros.spine.regularisation.regularise` of re-registered ``models`` {label: VertebraModel}
+    (``weights`` {label: q}) with the ``last`` result {label: VertebraModel} moved by the
+    :func:`global_motion` as a prediction of every vertebra (SD ``motion_prior_sd_mm`` per axis)."""
+    g = global_motion(last, models, weights)
+    predicted = {lv: last[lv].landmarks_world() @ g[:3, :3].T + g[:3, 3] for lv in models if lv in last}
+    return regularise(stats, models, weights, predicted=predicted, sigma_predicted_mm=motion_prior_sd_mm)
 
 
 def update_config(config):
@@ -40,10 +91,11 @@ def warm_models(last, shape_models):
     return out
 
 
-def update_spine(stats, registrar, last, targets, seed=0):
+def update_spine(stats, registrar, last, targets, seed=0, motion_prior_sd_mm=MOTION_PRIOR_SD_MM):
     """Re-register every vertebra of ``last`` {label: VertebraModel} on ``targets`` {label: (patch views,
     images (V, H, W))} from its last pose with ``registrar`` (holding :func:`warm_models`), then regularise
-    -> (models, results, Regularisation, seconds per stage)."""
+    with the last result moved by the :func:`global_motion` as a prediction (SD ``motion_prior_sd_mm``; None:
+    without it) -> (models, results, Regularisation, seconds per stage)."""
     sec, t = {}, time.perf_counter()
     results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in last if lv in
                                       targets], seed=seed)
@@ -52,6 +104,9 @@ def update_spine(stats, registrar, last, targets, seed=0):
     models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
                                 last[lv].shape_coefficients) for lv in results}
     weights = {lv: result_weight(r) for lv, r in results.items()}
-    reg = regularise(stats, models, weights)
+    if motion_prior_sd_mm is None:
+        reg = regularise(stats, models, weights)
+    else:
+        reg = regularise_update(stats, last, models, weights, motion_prior_sd_mm)
     sec["regularisation"] = time.perf_counter() - t
     return reg.models, results, reg, sec
