@@ -106,6 +106,22 @@ def _centres_msg(truth):
     return msg
 
 
+def _registrations(models, stamp, status=0, confidence=0.98):
+    """A VertebraRegistrationArray stamped ``stamp`` with ``models`` {label: VertebraModel} as the fits."""
+    arr = VertebraRegistrationArray(header=make_header("xray_world", stamp))
+    for lv, m in models.items():
+        r = VertebraRegistration(header=make_header("xray_world", stamp), label=lv, status=status,
+                                 confidence=confidence)
+        r.fitted = r.initial = vertebra_to_msg(m, make_header("xray_world", stamp))
+        arr.registrations.append(r)
+    return arr
+
+
+def _positions_mm(vertebrae):
+    """(n, 3) mm positions of a message's vertebrae."""
+    return 1000.0 * np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in vertebrae])
+
+
 def test_centres_3d_and_picks_give_initial_models(system):
     node, probe, ex = system
     truth, _, views = small_case()
@@ -181,11 +197,7 @@ def test_close_waits_for_the_regularisation_under_way(system):
 
     node, probe, _ = system
     truth, _, _ = small_case()
-    arr = VertebraRegistrationArray(header=make_header("xray_world", 9.0))
-    for lv in LEVELS:
-        r = VertebraRegistration(header=make_header("xray_world", 9.0), label=lv, status=0, confidence=0.95)
-        r.fitted = r.initial = vertebra_to_msg(truth[lv], make_header("xray_world", 9.0))
-        arr.registrations.append(r)
+    arr = _registrations({lv: truth[lv] for lv in LEVELS}, 9.0, confidence=0.95)
     started, plain = threading.Event(), node.core.regularise
 
     def slow(models, quality, centres=None, last=None):
@@ -238,18 +250,11 @@ def test_real_spine_core_when_installed(rclpy_context):
             msg.poses.append(p)
         probe.centres.publish(msg)
         assert spin_until(ex, lambda: probe.models, 30.0)
-        got = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.models[-1].vertebrae])
-        assert np.abs(got * 1000.0 - [truth[lv].pose[:3, 3] for lv in levels]).max() < 5.0
-        arr = VertebraRegistrationArray(header=make_header("xray_world", 8.0))
-        for lv in levels:
-            r = VertebraRegistration(header=make_header("xray_world", 8.0), label=lv, status=0, confidence=0.98)
-            r.fitted = r.initial = vertebra_to_msg(truth[lv], make_header("xray_world", 8.0))
-            arr.registrations.append(r)
-        probe.regs.publish(arr)
+        assert np.abs(_positions_mm(probe.models[-1].vertebrae) - [truth[lv].pose[:3, 3] for lv in levels]).max() < 5.0
+        probe.regs.publish(_registrations(truth, 8.0))
         assert spin_until(ex, lambda: probe.spine, 60.0)
         spine = probe.spine[-1]
-        pos = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in spine.vertebrae])
-        assert np.abs(pos * 1000.0 - [truth[lv].pose[:3, 3] for lv in levels]).max() < 1.0
+        assert np.abs(_positions_mm(spine.vertebrae) - [truth[lv].pose[:3, 3] for lv in levels]).max() < 1.0
         assert np.isfinite(spine.kyphosis_t4_t12) and len(spine.axial_rotation) == len(levels)
         # the next pair: the patient moved 4 mm and 2 deg; every registration follows with low confidence. The
         # update follows the motion instead of pulling the spine back to the (older) detections
@@ -260,15 +265,9 @@ def test_real_spine_core_when_installed(rclpy_context):
         motion = pose_vector_to_matrix([4.0, 0.0, 0.0, 0.0, 2.0, 0.0])
         motion[:3, 3] += centre - motion[:3, :3] @ centre
         moved = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, motion @ m.pose) for lv, m in truth.items()}
-        arr = VertebraRegistrationArray(header=make_header("xray_world", 9.0))
-        for lv in levels:
-            r = VertebraRegistration(header=make_header("xray_world", 9.0), label=lv, status=1, confidence=0.85)
-            r.fitted = r.initial = vertebra_to_msg(moved[lv], make_header("xray_world", 9.0))
-            arr.registrations.append(r)
-        probe.regs.publish(arr)
+        probe.regs.publish(_registrations(moved, 9.0, status=1, confidence=0.85))
         assert spin_until(ex, lambda: len(probe.spine) >= 2, 60.0)
-        pos = np.array([[v.pose.position.x, v.pose.position.y, v.pose.position.z] for v in probe.spine[-1].vertebrae])
-        assert np.abs(pos * 1000.0 - [moved[lv].pose[:3, 3] for lv in levels]).max() < 0.5
+        assert np.abs(_positions_mm(probe.spine[-1].vertebrae) - [moved[lv].pose[:3, 3] for lv in levels]).max() < 0.5
     finally:
         ex.shutdown()
         node.destroy_node()
