@@ -175,6 +175,16 @@ def test_unsupervised_levels_carry_no_target_anywhere(middle, hidden_level):
         assert np.isnan(masked[:, plain[2] > 0.0]).all()                    # all of the inferior neighbour
 
 
+def test_a_held_out_level_three_away_is_masked_where_the_crop_shows_it():
+    """The strict hold-out does not assume how far a patch reaches: with the levels 12 mm apart, a held-out
+    level three levels from the middle one shows in the crop, and its pixels carry no target."""
+    data = VariantData(0, {"pa": _view()}, {}, {}, {lv: _model(lv, z / 2.0) for lv, z in SPINE_Z_MM})
+    still = replace(Augmentation(), shift_mm=0.0, scale=(1.0, 1.0), rotation_deg=0.0)
+    sampler = PairSampler([data], "pa", ["T7"], SIZE, still, unsupervised_levels=("T10",))
+    _, masked = sampler.pair(0, "T7", np.random.default_rng(4), display=np.zeros((256, 256), np.float32))
+    assert np.isnan(masked).any() and (np.isnan(masked) == np.isnan(masked[:1])).all()
+
+
 def test_the_training_loss_ignores_unsupervised_pixels():
     import torch
 

@@ -36,7 +36,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .. import cache_dir
-from ..anatomy.labels import neighbours
 from ..anatomy.vertebra import TwoLayerMesh, VertebraModel
 from ..geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from ..geometry.projection import VIEW_NAMES, ProjectionModel
@@ -263,18 +262,7 @@ def standard_display(data, view, seed=0):
     return display_image(log_img)[0]
 
 
-PATCH_REACH = 2      # levels either side of the middle one that can show in its patch
 UNSUPERVISED_DILATION_PX = 2
-
-
-def patch_levels(level, models):
-    """The levels within :data:`PATCH_REACH` of ``level`` (itself included) that ``models`` holds."""
-    out, up, down = [level], level, level
-    for _ in range(PATCH_REACH):
-        up = up and neighbours(up)[0]
-        down = down and neighbours(down)[1]
-        out += [x for x in (up, down) if x]
-    return [x for x in out if x in models]
 
 
 def mask_unsupervised(target, silhouettes):
@@ -290,9 +278,9 @@ def mask_unsupervised(target, silhouettes):
 class PairSampler:
     """Paired (input, target) patches of one view from variants (see module doc). Targets are DRR values
     in mm, channels (superior, middle, inferior), zeros where a neighbour is absent. ``unsupervised_levels``:
-    NaN (no supervision, :func:`mask_unsupervised`) wherever one of them shows in the patch
-    (:func:`patch_levels`), in every channel: they are never learnt, not even as a neighbour or as the
-    background of a patch two levels away (the strict hold-out)."""
+    NaN (no supervision, :func:`mask_unsupervised`) wherever one of them shows in the patch (each is
+    rendered into every patch, whatever the crop's size), in every channel: they are never learnt, not even
+    as a neighbour or as the background of a patch two levels away (the strict hold-out)."""
 
     def __init__(self, variants, view, levels, size=128, augmentation=Augmentation(),
                  appearance=AppearanceRanges(), seed=0, render_threads=None, align=True, context_shift_mm=0.0,
@@ -344,7 +332,7 @@ class PairSampler:
         :func:`mask_unsupervised` once the pair is warped)."""
         data = self.variants[k]
         labels = trio(level, data.models)
-        hidden = [x for x in patch_levels(level, data.models) if x in self.unsupervised and x not in labels]
+        hidden = [x for x in sorted(self.unsupervised) if x in data.models and x not in labels]
         drawn = [x for x in labels if x is not None] + hidden
         self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
         imgs = dict(zip(drawn, self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None])
