@@ -41,7 +41,7 @@ from ..geometry.patch import vertebra_patch_field_mm, vertebra_patch_transform
 from ..geometry.projection import VIEW_NAMES, ProjectionModel
 from .appearance import AppearanceRanges, normalise_patch, randomised_xray
 from .patches import crop_patch, elastic_field, endplate_homography, warp_elastic, warp_patch
-from .prior import displaced_prior, prior_patch, trio
+from .prior import displaced_prior, level_drrs, prior_patch, trio, trio_channels
 from .training import to_network
 
 TRAIN_SEED_POOL = range(100, 200)          # seeds reserved for training variants (never evaluated on)
@@ -333,18 +333,11 @@ class PairSampler:
         data = self.variants[k]
         labels = trio(level, data.models)
         hidden = [x for x in sorted(self.unsupervised) if x in data.models and x not in labels]
-        drawn = [x for x in labels if x is not None] + hidden
-        self.renderer.set_views([data.views[self.view].with_patch_transform(a, self.size, self.size)])
-        imgs = dict(zip(drawn, self.renderer.render_objects([(f"{k}/{x}", data.models[x].pose[None])
-                                                             for x in drawn], combine="channels")[0, 0]))
-        out = np.zeros((4, self.size, self.size), np.float32)
-        for c, x in enumerate(labels):
-            if x is not None:
-                out[c] = imgs[x]
-        for x in drawn:
-            if x in self.unsupervised:
-                out[3] += imgs[x]
-        return out
+        pview = data.views[self.view].with_patch_transform(a, self.size, self.size)
+        imgs = level_drrs(self.renderer, pview, labels + hidden, data.models, key=lambda x: f"{k}/{x}")
+        shape = (self.size, self.size)
+        silhouettes = sum((imgs[x] for x in imgs if x in self.unsupervised), np.zeros(shape, np.float32))
+        return np.concatenate([trio_channels(imgs, labels, shape), silhouettes[None]])
 
     def _priors(self, data, level, rng):
         """{label: displaced mean shape} of ``level`` and its neighbours (:mod:`.prior`), or None without

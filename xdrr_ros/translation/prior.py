@@ -41,15 +41,28 @@ def displaced_prior(template, pose, rng, shift_mm=PRIOR_SHIFT_MM, rotation_deg=P
     return VertebraModel(template.label, template.mesh, template.landmarks_local, pose @ pose_vector_to_matrix(dv))
 
 
+def level_drrs(renderer, patch_view, labels, models, key=str):
+    """{label: (S, S) float32 mm}: the DRRs of ``models`` ({label: VertebraModel, world pose}) of ``labels``
+    (None skipped) in ``patch_view``, in one render call; ``renderer`` holds each mesh under ``key(label)``."""
+    drawn = [x for x in labels if x is not None]
+    renderer.set_views([patch_view])
+    imgs = renderer.render_objects([(key(x), models[x].pose[None]) for x in drawn], combine="channels")[0, 0]
+    return dict(zip(drawn, imgs))
+
+
+def trio_channels(images, labels, shape):
+    """(3, H, W) float32: ``images`` {label: (H, W)} of the superior / middle / inferior ``labels`` (a
+    :func:`trio`), zeros where a label is None."""
+    out = np.zeros((PRIOR_CHANNELS,) + tuple(shape), np.float32)
+    for c, x in enumerate(labels):
+        if x is not None:
+            out[c] = images[x]
+    return out
+
+
 def prior_patch(renderer, patch_view, level, models, key=str):
     """(3, S, S) float32 mm: the DRRs of the superior / middle / inferior ``models`` ({label: VertebraModel,
     world pose}) in ``patch_view`` (S x S); ``renderer`` holds each model's mesh under ``key(label)``."""
     labels = trio(level, models)
-    drawn = [x for x in labels if x is not None]
-    renderer.set_views([patch_view])
-    imgs = renderer.render_objects([(key(x), models[x].pose[None]) for x in drawn], combine="channels")[0, 0]
-    out = np.zeros((PRIOR_CHANNELS, patch_view.height, patch_view.width), np.float32)
-    for c, x in enumerate(labels):
-        if x is not None:
-            out[c] = imgs[drawn.index(x)]
-    return out
+    return trio_channels(level_drrs(renderer, patch_view, labels, models, key), labels,
+                         (patch_view.height, patch_view.width))
