@@ -73,6 +73,11 @@ def test_summary_has_the_issue_fields():
     assert doc["cobb_error_deg"] == 1.0 and doc["avr_error_deg"] == 2.0 and doc["kyphosis_error_deg"] == 3.0
     assert doc["seconds_total"] == 3.0 and doc["seconds_per_vertebra"] == pytest.approx(1.0)
     assert doc["table_iv"]["final"]["pedicle_centres"]["T7-T12"]["n"] == 4
+    split = doc["by_translator_split"]                     # L1 is held out of the shipped translator's training
+    assert split["held_out"] == ["L1", "T4", "T8"] and split["held_out_levels"]["final"]["n"] == 8
+    assert split["training_levels"]["initial"]["landmark_mean_mm"] == pytest.approx(3.0)
+    other = summarise([_fake_variant(1, 1.0)], n_levels=3, held_out_levels=("T1", "T7"))["by_translator_split"]
+    assert other["held_out_levels"]["final"]["n"] == 8 and other["training_levels"]["final"]["n"] == 4
 
 
 def test_report_runs_each_command_and_writes_markdown(tmp_path):

@@ -275,12 +275,28 @@ def _clinical_summary(variants, stage):
     return out
 
 
-def summarise(variants, n_levels):
-    """The experiment's JSON summary fields (see :mod:`xdrr_ros.evaluation.pipeline_cli`)."""
+def _split_stats(variants, held_out_levels):
+    """Landmark stats per stage at the translator's held-out levels and at its training levels: a new patient
+    has only unseen levels, so the held-out ones are the figure that speaks for one."""
+    out = {"held_out": sorted(held_out_levels)}
+    for name, inside in (("held_out_levels", True), ("training_levels", False)):
+        out[name] = {stage: landmark_stats([e for v in variants for r in v["rows"]
+                                            if (r["level"] in held_out_levels) == inside
+                                            for e in r[f"{stage}_landmark_mm"]])
+                     for stage in ("initial", "registered", "final")}
+    return out
+
+
+def summarise(variants, n_levels, held_out_levels=None):
+    """The experiment's JSON summary fields (see :mod:`xdrr_ros.evaluation.pipeline_cli`); ``held_out_levels``:
+    the translator's (default the shipped split's), for the ``by_translator_split`` block."""
+    from ..translation.dataset import HELD_OUT_LEVELS
+
     doc = {}
     for stage in ("initial", "registered", "final"):
         d = np.concatenate([r[f"{stage}_landmark_mm"] for v in variants for r in v["rows"]])
         doc[stage] = landmark_stats(d)
+    doc["by_translator_split"] = _split_stats(variants, set(held_out_levels or HELD_OUT_LEVELS))
     doc["table_iv"] = {stage: _table(variants, stage) for stage in ("initial", "registered", "final")}
     doc["table_v"] = {stage: _clinical_summary(variants, stage) for stage in ("initial", "registered", "final")}
     final = doc["table_v"]["final"]

@@ -6,8 +6,10 @@ JSON: ``initial`` / ``registered`` (before regularisation) / ``final``, each wit
 ``kyphosis_error_deg`` (final, T1-T12); ``seconds_total``, ``seconds_per_vertebra`` (one spine: initialise +
 translate + register + regularise, mean over variants); ``table_iv`` (region x level group per stage),
 ``table_v`` (clinical errors per stage), ``seconds_per_stage``, ``setup_seconds`` (models, shape models,
-workers and translator loaded once), ``variants`` (per variant and level). The Fig. 13 box plot is written
-next to the JSON (``.fig13.png``).
+workers and translator loaded once), ``by_translator_split`` (the stages' landmark stats at the translator's
+held-out levels and at its training levels: a new patient has only unseen levels, so the held-out ones speak
+for one), ``variants`` (per variant and level). The Fig. 13 box plot is written next to the JSON
+(``.fig13.png``).
 """
 from __future__ import annotations
 
@@ -58,6 +60,11 @@ def _print_summary(doc):
         s = doc[stage]
         print(f"{stage:>10}: landmarks {s['landmark_mean_mm']:.2f} +- {s['landmark_sd_mm']:.2f} mm, RMS "
               f"{s['landmark_rms_mm']:.2f}, {100 * s['share_below_1_5mm']:.1f} % < 1.5 mm")
+    split = doc["by_translator_split"]
+    print(f"translator's held-out levels ({' '.join(split['held_out'])}) / training levels, landmark mean: "
+          + ", ".join(f"{stage} {split['held_out_levels'][stage]['landmark_mean_mm']:.2f} / "
+                      f"{split['training_levels'][stage]['landmark_mean_mm']:.2f} mm"
+                      for stage in ("initial", "registered", "final")))
     for stage in ("initial", "final"):
         t = doc["table_v"][stage]
         print(f"{stage:>10}: " + ", ".join(f"{k} {v['mean_deg']:.2f} +- {v['sd_deg']:.2f} deg" for k, v in t.items()))
@@ -95,7 +102,8 @@ def run(args):
            "setup_seconds": setup_s,
            "translator": None if setup.translator is None else setup.translator.metadata["pa"],
            "initial_shape": "the level's mean shape (undeformed CT template), shape coefficients 0"}
-    doc.update(summarise(variants, len(setup.templates)))
+    held_out = None if setup.translator is None else setup.translator.metadata["pa"].get("held_out_levels")
+    doc.update(summarise(variants, len(setup.templates), held_out))
     doc["variants"] = variants
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
