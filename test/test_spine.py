@@ -7,7 +7,7 @@ import pytest
 from xdrr_ros.anatomy.vertebra import VertebraModel
 from xdrr_ros.drr.synthetic import ap_lat_views
 from xdrr_ros.evaluation.synthetic import synthetic_vertebra
-from xdrr_ros.geometry.pose import pose_vector_to_matrix
+from xdrr_ros.geometry.pose import apply_transform, pose_vector_to_matrix
 from xdrr_ros.spine import (centres_from_picks, clinical_measures, cobb_angles, confidence_weight, regularise,
                             spine_statistics, triangulate)
 from xdrr_ros.spine.regularisation import expected_landmark_rms_mm
@@ -135,7 +135,7 @@ def test_global_motion_is_recovered_from_the_registrations_despite_a_wrong_one()
     weights = {lv: 1.0 for lv in new} | {"T6": 0.0}
     g = global_motion(last, new, weights)
     ref = np.array([m.landmarks_world() for lv, m in last.items() if lv not in ("T3", "T6")]).reshape(-1, 3)
-    off = np.linalg.norm((ref @ g[:3, :3].T + g[:3, 3]) - (ref @ motion[:3, :3].T + motion[:3, 3]), axis=1)
+    off = np.linalg.norm(apply_transform(g, ref) - apply_transform(motion, ref), axis=1)
     assert off.max() < 0.3, off.max()         # the outlier hardly pulls (Cauchy weight)
     assert np.allclose(global_motion(last, new, {lv: 0.0 for lv in new}), np.eye(4))
 
@@ -172,6 +172,8 @@ def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_
     # error from 14 poor registrations)
     assert e_held < 0.5 * own and e_held < 0.75 * e_free, (own, e_free, e_held)
     assert held.weights == free.weights == weights                 # the registrations' own weights are reported
+    with pytest.raises(ValueError, match="SD"):
+        regularise(stats, poor, weights, predicted={lv: m.landmarks_world() for lv, m in last.items()})
 
     truth["T4"].pose[:3, 3] += [0.0, 2.0, 0.0]                     # T4 moved against the others
     exact = _moved(truth, np.eye(4))

@@ -51,7 +51,7 @@ from ..anatomy.labels import LEVELS
 from ..text import shown
 from . import diagnostics as diag
 from . import result_conversions as rc
-from .conversions import DEFAULT_FRAME_ID, make_header, msg_to_vertebra, vertebrae_to_array_msg
+from .conversions import DEFAULT_FRAME_ID, make_header, msg_to_vertebra, stamp_to_seconds, vertebrae_to_array_msg
 from .inputs import InputError, check_count, xray_view
 from .model_library import MeshLibrary
 from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
@@ -262,7 +262,7 @@ class SpineModelNode(ManagedNode):
         if not models:
             return self._reject("xdrr/registrations: no usable registration", "xdrr/registrations")
         t0 = time.perf_counter()
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        stamp = stamp_to_seconds(msg.header.stamp)
         last = None
         if self._last is not None and 0.0 < stamp - self._last[0] <= float(self._p("update_max_age")):
             last = self._last[1]

@@ -79,20 +79,22 @@ def result_weight(result):
 
 
 def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", centres=None,
-               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, predicted=None, sigma_predicted_mm=1.0, **fit_kw):
+               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, predicted=None, sigma_predicted_mm=None, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
     (:func:`confidence_weight`) -> :class:`Regularisation`, the landmarks' SD that of a confident registration
     (:data:`SIGMA_LANDMARK_MM`, the one the weights are relative to); ``prior``: see
     :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth deformity is not pulled towards the
     template's posture); ``centres`` {label: (3,) mm}: the body-centre detections the initial models came
     from, an independent observation with SD ``sigma_centre_mm``; ``predicted`` {label: landmarks (4, 3) mm}:
-    a prediction of the landmarks with SD ``sigma_predicted_mm`` per axis (module doc)."""
+    a prediction of the landmarks with SD ``sigma_predicted_mm`` per axis, given with it (module doc)."""
     poses = {lv: m.pose for lv, m in models.items()}
     observed = {lv: m.landmarks_world() for lv, m in models.items()}
     weights = {lv: float(weights.get(lv, 0.0)) for lv in models}
     landmarks = {lv: (observed[lv], observed[lv]) for lv in models}
     fit_weights = dict(weights)
-    qp = (SIGMA_LANDMARK_MM / float(sigma_predicted_mm)) ** 2
+    if predicted and not sigma_predicted_mm:
+        raise ValueError("a prediction needs its SD (sigma_predicted_mm > 0)")
+    qp = (SIGMA_LANDMARK_MM / float(sigma_predicted_mm)) ** 2 if predicted else 0.0
     for lv, p in (predicted or {}).items():
         if lv in models:   # one observation at the precision-weighted mean, with the summed precision
             q = weights[lv]

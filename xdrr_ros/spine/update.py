@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..anatomy.vertebra import VertebraModel
+from ..geometry.pose import apply_transform
 from .regularisation import regularise, result_weight
 
 # rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart; population 8, coarse to fine: the
@@ -58,7 +59,7 @@ def global_motion(last, models, weights, scale_mm=3.0, iterations=10):
         rot = Rotation.align_vectors(b.reshape(-1, 3) - cb, a.reshape(-1, 3) - ca, weights=w)[0].as_matrix()
         g = np.eye(4)
         g[:3, :3], g[:3, 3] = rot, cb - rot @ ca
-        r = np.sqrt(((a @ rot.T + g[:3, 3] - b) ** 2).sum(-1).mean(-1))
+        r = np.sqrt(((apply_transform(g, a) - b) ** 2).sum(-1).mean(-1))
         h_new = 1.0 / (1.0 + (r / scale_mm) ** 2)
         if np.allclose(h_new, h, atol=1e-3):
             break
@@ -71,7 +72,7 @@ def regularise_update(stats, last, models, weights, motion_prior_sd_mm=MOTION_PR
     (``weights`` {label: q}) with the ``last`` result {label: VertebraModel} moved by the
     :func:`global_motion` as a prediction of every vertebra (SD ``motion_prior_sd_mm`` per axis)."""
     g = global_motion(last, models, weights)
-    predicted = {lv: last[lv].landmarks_world() @ g[:3, :3].T + g[:3, 3] for lv in models if lv in last}
+    predicted = {lv: apply_transform(g, last[lv].landmarks_world()) for lv in models if lv in last}
     return regularise(stats, models, weights, predicted=predicted, sigma_predicted_mm=motion_prior_sd_mm)
 
 

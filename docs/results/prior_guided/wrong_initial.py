@@ -11,27 +11,27 @@ import sys
 
 import numpy as np
 
+LEVELS = ("T4", "T8", "L1", "T6", "T10", "T12")
+HELD_OUT = ("T4", "T8", "L1")
 
-def main():
-    from xdrr_ros.evaluation.errors import landmark_rms, random_starts
-    from xdrr_ros.evaluation.target_comparison import _targets, trial_config, trial_initial_models
+
+def trials(shift_mm=0.0, seed=0, n=5):
+    """Yield (registrar, model name, truth, start pose, initial models, displays, views, trial k) of every
+    trial: the validation variants x :data:`LEVELS` x ``n`` seeded starts, everything moved ``shift_mm``."""
+    from xdrr_ros.evaluation.errors import random_starts
+    from xdrr_ros.evaluation.target_comparison import trial_config, trial_initial_models
     from xdrr_ros.geometry.pose import pose_vector_to_matrix
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.registration import VertebraRegistrar
     from xdrr_ros.translation import dataset as ds
-    from xdrr_ros.translation.translator import Translator
 
-    shift_mm, out = float(sys.argv[1]), sys.argv[2]
-    seed, trials = 0, 5
-    translator = Translator()
     data = ds.load_variants(ds.case_seeds(seed, 2, True))
     templates = ct_vertebra_models()
-    starts = random_starts(trials, seed)
+    starts = random_starts(n, seed)
     registrar = VertebraRegistrar(trial_config(seed))
-    rows = []
     for d in data:
-        displays = {n: ds.standard_display(d, n) for n in d.views}
-        for lv in ["T4", "T8", "L1", "T6", "T10", "T12"]:
+        displays = {v: ds.standard_display(d, v) for v in d.views}
+        for lv in LEVELS:
             gt = d.models[lv]
             name = f"{d.seed}/{lv}"
             registrar.add_model(name, gt.mesh, gt.landmarks_local)
@@ -40,19 +40,30 @@ def main():
                 direction = np.random.default_rng([seed, d.seed, k, 9]).normal(size=3)
                 move = np.eye(4)
                 move[:3, 3] = shift_mm * direction / np.linalg.norm(direction)
-                start = move @ gt.pose @ pose_vector_to_matrix(dv)
                 initial = trial_initial_models(lv, gt.pose @ pose_vector_to_matrix(dv), d.models, templates, rng)
                 initial = {x: type(m)(m.label, m.mesh, m.landmarks_local, move @ m.pose) for x, m in initial.items()}
-                pviews, images, _ = _targets(translator, displays, d.views, lv, initial, 0)["translated"]
-                res = registrar.register(name, pviews, images, start, metric="NCC", seed=seed * 1000 + k)
-                rows.append({"variant": d.seed, "level": lv, "trial": k, "status": res.status.name,
-                             "confidence": float(res.confidence),
-                             "start_mm": landmark_rms(initial[lv].landmarks_world(), gt.landmarks_world()),
-                             "rms_mm": landmark_rms(res.landmarks_world, gt.landmarks_world())})
-    held = [r for r in rows if r["level"] in ("T4", "T8", "L1")]
-    train = [r for r in rows if r["level"] not in ("T4", "T8", "L1")]
+                yield registrar, name, gt, initial[lv].pose, initial, displays, d.views, k
+
+
+def main():
+    from xdrr_ros.evaluation.errors import landmark_rms
+    from xdrr_ros.evaluation.target_comparison import _targets
+    from xdrr_ros.translation.translator import Translator
+
+    shift_mm, out = float(sys.argv[1]), sys.argv[2]
+    translator = Translator()
+    rows = []
+    for registrar, name, gt, start, initial, displays, views, k in trials(shift_mm):
+        lv = gt.label
+        pviews, images, _ = _targets(translator, displays, views, lv, initial, 0)["translated"]
+        res = registrar.register(name, pviews, images, start, metric="NCC", seed=k)
+        rows.append({"variant": int(name.split("/")[0]), "level": lv, "trial": k, "status": res.status.name,
+                     "confidence": float(res.confidence),
+                     "start_mm": landmark_rms(initial[lv].landmarks_world(), gt.landmarks_world()),
+                     "rms_mm": landmark_rms(res.landmarks_world, gt.landmarks_world())})
     summary = {"shift_mm": shift_mm, "weights": os.environ.get("XDRR_TRANSLATOR_WEIGHTS", "shipped")}
-    for key, rs in (("heldout", held), ("train", train)):
+    for key, inside in (("heldout", True), ("train", False)):
+        rs = [r for r in rows if (r["level"] in HELD_OUT) == inside]
         e = np.array([r["rms_mm"] for r in rs])
         summary[key] = {"start_mm": float(np.mean([r["start_mm"] for r in rs])), "rms_mm": float(e.mean()),
                         "share_below_2mm": float((e < 2).mean()),
