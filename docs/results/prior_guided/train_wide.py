@@ -1,5 +1,5 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""The prior-guided translator with its training priors displaced by U[-10, 10] mm (not +-5 mm) per axis, the
+r"""The prior-guided translator with its training priors displaced by U[-10, 10] mm (not +-5 mm) per axis, the
 rotations as before; arguments as ``xdrr train translator``. Used 2026-12-22 (README of this folder):
 
     for v in pa lat; do tools/venv_exec.sh python docs/results/prior_guided/train_wide.py --view $v --ngf 16 \\
