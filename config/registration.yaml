@@ -24,3 +24,5 @@ registration_node:
     tf_prefix: "vertebra_"       # TF child frame = <tf_prefix><label>
     max_patch_pixels: 1048576    # most pixels (width x height) of a DRR patch (1024^2); larger: rejected
     max_mesh_faces: 1000000      # most triangles (and vertices) of an initial model's message mesh; larger: rejected
+    follow_spine: true           # warm-start from the latest regularised spine (xdrr/spine) when it is the newest start
+    spine_max_age: 30.0          # s (by stamp): an older spine is not a warm start

@@ -15,3 +15,5 @@ translator_node:
     threads: 0                   # torch threads (0 = default)
     max_image_pixels: 16777216   # most pixels (width x height) of an X-ray image / its CameraInfo (4096^2); larger: rejected
     max_mesh_faces: 1000000      # most triangles (and vertices) of an initial model's message mesh; larger: rejected
+    follow_spine: true           # crop a pair about the latest regularised spine (xdrr/spine) when it is recent
+    spine_max_age: 30.0          # s (by stamp): an older spine is not used; the initial models are

@@ -55,3 +55,25 @@ def test_bundled_bag():
     assert 7 not in TRAIN_SEEDS and 7 not in VALIDATION_SEEDS
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert counts["/xray/pa/image"] == counts["/xray/lat/camera_info"] == 2 and counts["/xdrr/initial_models"] == 1
+
+
+def test_bundled_bag_second_pair_is_a_moved_exposure():
+    """The bundled bag's second pair is a new exposure after the patient moved: its own ground truth, stamped
+    like the pair, a few mm from the first, and different images through the same calibration."""
+    import numpy as np
+    from test_mcap import read_with_rosbags
+
+    msgs = read_with_rosbags(ROOT / "bags" / "phantom_seed7")
+
+    def stamp(m):
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+    truths = [m for t, _, _, m in msgs if t == "/xdrr/ground_truth"]
+    images = [m for t, _, _, m in msgs if t == "/xray/pa/image"]
+    infos = [m for t, _, _, m in msgs if t == "/xray/lat/camera_info"]
+    assert len(truths) == 2 and stamp(truths[1]) == stamp(images[1]) > stamp(images[0]) > stamp(truths[0])
+    shift_mm = [1000.0 * np.linalg.norm([a.x - b.x, a.y - b.y, a.z - b.z])
+                for va, vb in zip(truths[0].vertebrae, truths[1].vertebrae) for a, b in zip(va.landmarks, vb.landmarks)]
+    assert 0.5 < np.median(shift_mm) and max(shift_mm) < 10.0
+    assert not np.array_equal(images[0].data, images[1].data)
+    np.testing.assert_array_equal(infos[0].p, infos[1].p)

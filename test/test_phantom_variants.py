@@ -123,3 +123,48 @@ def test_shape_varied_volume_matches_the_varied_ground_truth():
     unvaried = boundary.query(rigid.mesh_world().outer)[0]
     assert np.median(varied) < 1.1 and np.median(varied) < 0.8 * np.median(unvaried)
     assert np.abs(v.models["T8"].landmarks_world() - rigid.landmarks_world()).max() > 0.5
+
+
+def test_patient_motion_is_one_global_motion_plus_bounded_relative_ones():
+    """``patient_motion`` without relative motion moves every vertebra by one rigid transform within the stated
+    bounds; with it, each vertebra's motion differs from that by at most its own bounds."""
+    from xdrr_ros.geometry.pose import invert_rigid, matrix_to_euler
+    from xdrr_ros.phantom.variants import patient_motion
+
+    base = ct_vertebra_models()
+    transforms = deformity_transforms(base, 30.0, "T8", 4, None, 1.0, 0.5, np.random.default_rng(3))
+    rigid = patient_motion(base, transforms, 3, 1, relative_mm=0.0, relative_deg=0.0)
+    motions = [rigid[lv] @ invert_rigid(transforms[lv]) for lv in base]
+    for g in motions[1:]:
+        np.testing.assert_allclose(g, motions[0], atol=1e-9)
+    assert np.all(np.abs(matrix_to_euler(motions[0][:3, :3])) <= 1.5 + 1e-9)
+    centre = np.mean([(transforms[lv] @ base[lv].pose)[:3, 3] for lv in base], axis=0)
+    assert np.all(np.abs(motions[0][:3, :3] @ centre + motions[0][:3, 3] - centre) <= 2.0 + 1e-9)
+    assert np.abs(matrix_to_euler(motions[0][:3, :3])).max() > 0.1    # it does move
+    moved = patient_motion(base, transforms, 3, 1)
+    for lv, g in zip(base, motions):
+        relative = invert_rigid(g) @ moved[lv] @ invert_rigid(transforms[lv])   # about the vertebra's centre
+        c = (transforms[lv] @ base[lv].pose)[:3, 3]
+        assert np.all(np.abs(matrix_to_euler(relative[:3, :3])) <= 1.0 + 1e-9)
+        assert np.all(np.abs(relative[:3, :3] @ c + relative[:3, 3] - c) <= 1.0 + 1e-9)
+    other = patient_motion(base, transforms, 3, 2)
+    assert not np.allclose(other["T8"], moved["T8"])
+
+
+def test_moved_variant_keeps_the_anatomy_and_the_c_arm():
+    """``make_variant(..., motion_seed=k)``: the same patient (varied shapes, C-arm) after the motion."""
+    from xdrr_ros.phantom.variants import patient_motion
+
+    a = make_variant(seed=7, cobb_deg=25.0, warp=False, shape_variation=1.0)
+    b = make_variant(seed=7, cobb_deg=25.0, warp=False, shape_variation=1.0, motion_seed=1)
+    base = ct_vertebra_models()
+    expected = patient_motion(base, a.transforms, 7, 1)
+    for lv in a.models:
+        np.testing.assert_array_equal(b.models[lv].mesh.outer, a.models[lv].mesh.outer)
+        np.testing.assert_array_equal(b.models[lv].landmarks_local, a.models[lv].landmarks_local)
+        np.testing.assert_allclose(b.transforms[lv], expected[lv], atol=1e-12)
+        shift = np.linalg.norm(b.models[lv].landmarks_world() - a.models[lv].landmarks_world(), axis=1)
+        assert 0.1 < shift.max() < 8.0
+    for n in a.views:
+        np.testing.assert_array_equal(a.views[n].p, b.views[n].p)
+    assert b.params["motion_seed"] == 1

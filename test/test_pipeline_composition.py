@@ -165,3 +165,28 @@ def test_session_as_separate_processes(tmp_path, tiny_weights, capsys):  # noqa:
     assert rc == 0, out + (tmp_path / "run" / "registration_node.log").read_text()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert [r["level"] for r in summary["pairs"][0]["rows"]] == list(LEVELS)
+
+
+def test_session_monitor_takes_each_pairs_own_ground_truth(rclpy_context):
+    """One ground truth per exposure (the bundled bag's moved second pair): a pair is scored against the
+    latest truth stamped at or before it, none before the first."""
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.nodes.session_monitor import SessionMonitor
+
+    truth, *_ = small_case(64)
+    monitor = SessionMonitor(context=rclpy_context)
+    try:
+        for stamp, shift in ((10.0, 0.0), (12.0, 3.0)):
+            moved = []
+            for lv, m in truth.items():
+                pose = m.pose.copy()
+                pose[:3, 3] += shift          # mm along every axis
+                moved.append(VertebraModel(lv, None, m.landmarks_local, pose))
+            monitor._on_truth(vertebrae_to_array_msg(moved, make_header("xray_world", stamp)))
+        assert monitor.truth_landmarks_mm(9.0) == {}
+        lv = LEVELS[0]
+        for stamp, shift in ((10.0, 0.0), (11.0, 0.0), (12.0, 3.0), (30.0, 3.0)):
+            np.testing.assert_allclose(monitor.truth_landmarks_mm(stamp)[lv],
+                                       truth[lv].landmarks_world() + shift, atol=1e-6)
+    finally:
+        monitor.destroy_node()

@@ -229,3 +229,59 @@ def test_parameter_change_applies_to_the_next_pair(system, case):
     probe.patches_pub.publish(patch_array_msg(gt, 30.0, levels=("T9",)))
     assert spin_until(ex, lambda: probe.regs, 60.0)
     assert probe.regs[-1].registrations[0].evaluations <= 30 + 10   # capped (one population may overshoot)
+
+
+def test_warm_start_from_the_latest_spine(system, case):
+    """After a pair's registrations, the regularised spine of that pair (``xdrr/spine``) is the next pair's
+    start (of the same pair the spine wins; a newer registration wins over an older spine); a spine in
+    another frame is rejected with an ERROR and the previous one kept; ``follow_spine`` false ignores it."""
+    from xdrr_msgs.msg import SpineReconstruction
+
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.geometry.pose import pose_vector_to_matrix
+
+    node, probe, ex = system
+    truth, initial, _, gt = case
+    spine_pub = probe.create_publisher(SpineReconstruction, "xdrr/spine", result_qos())
+
+    def spine_msg(stamp, frame="xray_world"):
+        msg = SpineReconstruction(header=make_header(frame, stamp))
+        models = [VertebraModel(lv, None, m.landmarks_local, m.pose @ pose_vector_to_matrix([0.5, 0, 0, 0, 1, 0]))
+                  for lv, m in truth.items()]
+        msg.vertebrae = list(vertebrae_to_array_msg(models, msg.header).vertebrae)
+        return msg
+
+    def register(stamp):
+        n = len(probe.regs)
+        probe.patches_pub.publish(patch_array_msg(gt, stamp))
+        assert spin_until(ex, lambda: len(probe.regs) > n, 60.0)
+
+        def values():   # the frame's status is set after its results are published
+            return {v.key: v.value for v in node.diagnostics.stage_status("registration").values}
+
+        assert spin_until(ex, lambda: values().get("stamp") == f"{stamp:.3f}", 10.0)
+        starts = {r.label: np.array([[p.x, p.y, p.z] for p in r.initial.landmarks])
+                  for r in probe.regs[-1].registrations}
+        return values(), starts
+
+    def spine_landmarks(msg):
+        return {v.label: np.array([[p.x, p.y, p.z] for p in v.landmarks]) for v in msg.vertebrae}
+
+    register(1.0)
+    spine = spine_msg(1.0)
+    spine_pub.publish(spine)
+    assert spin_until(ex, lambda: node.spine.stamp == 1.0)
+    values, starts = register(2.0)
+    assert values["started_from_spine"] == " ".join(LEVELS)
+    for lv, want in spine_landmarks(spine).items():
+        np.testing.assert_allclose(starts[lv], want, atol=1e-9)
+    spine_pub.publish(spine_msg(1.5, frame="map"))                        # wrong frame: rejected, kept
+    assert spin_until(ex, lambda: diagnostics_with(probe, DiagnosticStatus.ERROR, "xdrr/spine"))
+    assert node.spine.stamp == 1.0
+    values, _ = register(3.0)                                              # pair 2's fits are newer
+    assert values["started_from_registration"] == " ".join(LEVELS) and "started_from_spine" not in values
+    spine_pub.publish(spine_msg(3.0))
+    assert spin_until(ex, lambda: node.spine.stamp == 3.0)
+    node.set_parameters([Parameter("follow_spine", value=False)])
+    values, _ = register(4.0)
+    assert values["started_from_registration"] == " ".join(LEVELS) and "started_from_spine" not in values

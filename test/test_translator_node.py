@@ -218,3 +218,53 @@ def test_best_effort_publishers_with_image_reliability(rclpy_context, tiny_weigh
         ex.shutdown()
         node.destroy_node()
         probe.destroy_node()
+
+
+def _spine_msg(models, stamp):
+    from xdrr_msgs.msg import SpineReconstruction
+
+    msg = SpineReconstruction(header=make_header("xray_world", stamp))
+    msg.vertebrae = list(vertebrae_to_array_msg(models.values(), msg.header, include_mesh=True).vertebrae)
+    return msg
+
+
+def test_pair_after_a_spine_is_cropped_about_it(system, case):
+    """A pair at most ``spine_max_age`` after the latest regularised spine (``xdrr/spine``) is cropped about
+    the spine's vertebrae (the update crops about the last result); an older spine, or ``follow_spine``
+    false, leaves the initial models."""
+    from xdrr_msgs.msg import SpineReconstruction
+
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.geometry.patch import vertebra_patch_transform
+    from xdrr_ros.geometry.pose import pose_vector_to_matrix
+
+    node, probe, ex = system
+    _, initial, views = case
+    moved = {lv: VertebraModel(lv, m.mesh, m.landmarks_local, m.pose @ pose_vector_to_matrix([3, -2, 1, 2, 0, -3]))
+             for lv, m in initial.items() if lv != LEVELS[0]}            # one vertebra not in the spine
+    spine_pub = probe.create_publisher(SpineReconstruction, "xdrr/spine", result_qos())
+    spine_pub.publish(_spine_msg(moved, 5.0))
+    assert spin_until(ex, lambda: node.spine.stamp == 5.0)
+
+    def crops(stamp):
+        probe.patches.clear()
+        probe.send(xray_set(views, stamp, np.random.default_rng(1)))
+        assert spin_until(ex, lambda: probe.patches)
+        about = {v.key: v.value for v in node.diagnostics.stage_status("translation").values}["cropped_about"]
+        return {(p.label, p.view_name): msg_to_drr_patch(p).patch_transform for p in probe.patches[-1].patches}, about
+
+    def expected(models):
+        return {(lv, v): vertebra_patch_transform(views[v], models[lv], PATCH)[0] for lv in LEVELS for v in views}
+
+    assert not np.allclose(expected(moved | initial)[(LEVELS[1], "pa")], expected(initial | moved)[(LEVELS[1], "pa")])
+    got, about = crops(6.0)
+    assert about == "spine"
+    for key, want in expected({**initial, **moved}).items():
+        np.testing.assert_allclose(got[key], want, rtol=1e-6, atol=1e-6)
+    node.set_parameters([Parameter("follow_spine", value=False)])
+    assert crops(7.0)[1] == "initial models"
+    node.set_parameters([Parameter("follow_spine", value=True)])
+    got, about = crops(5.0 + 31.0)                                       # the spine is older than 30 s
+    assert about == "initial models"
+    for key, want in expected(initial).items():
+        np.testing.assert_allclose(got[key], want, rtol=1e-6, atol=1e-6)

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2000000000
+    nanoseconds: 16000000000
   starting_time:
     nanoseconds_since_epoch: 1000000000000000000
-  message_count: 10
+  message_count: 11
   topics_with_message_count:
   - topic_metadata:
       name: /xray/pa/image
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5cf67a8d8c3f3bc4586144f58675df467bfa5c008abd4cb83d5e3d83eb00749b
-    message_count: 1
+    message_count: 2
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -148,7 +148,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1000000000000000000
     duration:
-      nanoseconds: 2000000000
-    message_count: 10
+      nanoseconds: 16000000000
+    message_count: 11
   custom_data: null
   ros_distro: jazzy

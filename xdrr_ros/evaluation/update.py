@@ -2,9 +2,9 @@
 """``xdrr evaluate update --seed S --json OUT``: a fast intraoperative update.
 
 A first biplanar pair of an evaluation variant goes through the whole pipeline (:mod:`.pipeline`). Then the
-patient moves a little (:func:`moved_variant_data`): a global rigid motion about the spine's centre (U(+-
-``global_mm``) per axis, U(+-``global_deg``) per axis) and each vertebra relative to the others (U(+-
-``relative_mm``), U(+-``relative_deg``) about its body centre), seeded; the volume is re-warped and a new
+patient moves a little (:func:`moved_variant_data`, :func:`xdrr_ros.phantom.variants.patient_motion`): a
+global rigid motion about the spine's centre (U(+-2 mm), U(+-1.5 deg) per axis) and each vertebra relative to
+the others (U(+-1 mm), U(+-1 deg) about its body centre), seeded; the volume is re-warped and a new
 pair simulated with the same C-arm. Every vertebra is re-registered warm-started from the last result: its
 fitted shape (the shape model at the last coefficients, as a fixed mesh) at its last pose, rigid, with a
 smaller search (:data:`xdrr_ros.spine.update.UPDATE_SEARCH`; the core call
@@ -28,15 +28,6 @@ from ..geometry.projection import VIEW_NAMES
 from .pipeline_cli import add_run_arguments
 
 
-def _motion(rng, mm, deg, centre):
-    from ..geometry.pose import euler_to_matrix
-
-    t = np.eye(4)
-    t[:3, :3] = euler_to_matrix(rng.uniform(-deg, deg, 3))
-    t[:3, 3] = centre + rng.uniform(-mm, mm, 3) - t[:3, :3] @ centre
-    return t
-
-
 def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relative_mm=1.0, relative_deg=1.0,
                        with_xray=True):
     """:class:`~xdrr_ros.translation.dataset.VariantData` of variant ``seed`` after the motion (module doc);
@@ -44,20 +35,14 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     from ..phantom.ct import load_ct
     from ..phantom.geometry import CArmGeometry, biplanar_views, default_isocentre
     from ..phantom.models import ct_vertebra_models
-    from ..phantom.variants import deformity_transforms, vertebra_motions, warp_volume
+    from ..phantom.variants import deformity_transforms, patient_motion, vertebra_motions, warp_volume
     from ..translation.dataset import DETECTOR_SIZE, VariantData, soft_bone_integrals, variant_recipe
 
     kw = variant_recipe(seed)
     ct, base = load_ct(), ct_vertebra_models()
     transforms = deformity_transforms(base, kw["cobb_deg"], kw["apex"], kw["half_span"], kw["apex_rotation_deg"],
                                       kw["jitter_deg"], kw["jitter_mm"], np.random.default_rng(seed))
-    rng = np.random.default_rng([seed, int(motion_seed), 5])
-    centre = np.mean([(transforms[lv] @ base[lv].pose)[:3, 3] for lv in base], axis=0)
-    glob = _motion(rng, global_mm, global_deg, centre)
-    moved_t = {}
-    for lv in sorted(base):
-        c = (transforms[lv] @ base[lv].pose)[:3, 3]
-        moved_t[lv] = glob @ _motion(rng, relative_mm, relative_deg, c) @ transforms[lv]
+    moved_t = patient_motion(base, transforms, seed, motion_seed, global_mm, global_deg, relative_mm, relative_deg)
     motions, models = vertebra_motions(base, moved_t, kw["shape_variation"], seed)
     views = biplanar_views(default_isocentre(base), CArmGeometry().scaled(DETECTOR_SIZE),
                            rng=np.random.default_rng([seed, 1]))

@@ -236,6 +236,11 @@ def vertebra_to_msg(model: VertebraModel, header=None, include_mesh: bool = Fals
                          mesh_msg)
 
 
+def landmarks_mm(msg: VertebraModelMsg) -> np.ndarray:
+    """The landmarks of a ``xdrr_msgs/VertebraModel`` in the world frame, (n, 3) mm."""
+    return m_to_mm(np.array([[p.x, p.y, p.z] for p in msg.landmarks], dtype=float).reshape(-1, 3))
+
+
 def msg_to_vertebra(msg: VertebraModelMsg, mesh: TwoLayerMesh | None = None) -> VertebraModel:
     """``xdrr_msgs/VertebraModel`` -> core vertebra (pose 4x4 mm with the scale, local landmarks in mm).
 
@@ -249,7 +254,7 @@ def msg_to_vertebra(msg: VertebraModelMsg, mesh: TwoLayerMesh | None = None) -> 
         raise MessageConversionError(f"{msg.label}: {e}") from None
     if len(msg.landmarks) != 4:
         raise MessageConversionError(f"{msg.label}: landmarks must be 4 finite points, got {len(msg.landmarks)}")
-    world_mm = m_to_mm(np.array([[p.x, p.y, p.z] for p in msg.landmarks], dtype=float))
+    world_mm = landmarks_mm(msg)
     if not np.all(np.isfinite(world_mm)):
         raise MessageConversionError(f"{msg.label}: landmarks must be 4 finite points")
     local = apply_transform(np.linalg.inv(pose), world_mm)

@@ -7,9 +7,11 @@ the middle channel of both views (core: ``registration.VertebraRegistrar``, CMA-
 renderer on a GPU, the C rasteriser on CPU) in a background thread, so parameter and lifecycle services
 stay responsive; ``workers`` > 1 spreads the vertebrae over threads (CPU backend). While a frame is being
 registered only the newest waiting array is kept (:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`: an
-older waiting one is superseded and counted). A recent usable result (OK / LOW_CONFIDENCE, at most
-``warm_start_max_age`` s older than the new pair) is the start of the next registration (warm start), with the
-intraoperative update's smaller search (``warm_start_search``).
+older waiting one is superseded and counted). Warm start: the newest of the node's last usable result (OK /
+LOW_CONFIDENCE, at most ``warm_start_max_age`` s older than the new pair) and the latest regularised spine
+(``xdrr/spine``, at most ``spine_max_age`` s older; ``follow_spine``; :mod:`.spine_estimate`; of the same pair,
+the spine) is the start of the next registration, with the intraoperative update's smaller search
+(``warm_start_search``), as ``xdrr evaluate update`` starts from the last pipeline result.
 
 Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one per vertebra with a valid
 patch pair, cranial -> caudal), ``xdrr/vertebra_poses`` (``geometry_msgs/PoseArray``: the usable fits only,
@@ -33,7 +35,7 @@ import numpy as np
 from geometry_msgs.msg import PoseArray
 from rclpy.lifecycle import TransitionCallbackReturn
 from visualization_msgs.msg import MarkerArray
-from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray, VertebraRegistrationArray
+from xdrr_msgs.msg import DrrPatchArray, SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
 
 from . import diagnostics as diag
 from . import result_conversions as rc
@@ -44,6 +46,7 @@ from .newest_only import NewestOnlyWorker
 from .node_base import ManagedNode, autostart, declare, declare_mesh_limit, lifecycle_state, run_node
 from .qos import RESULT_DEPTH, latched_qos, result_qos
 from .sequence_gaps import SequenceGaps
+from .spine_estimate import SPINE_TOPIC, SpineEstimate, declare_follow_spine
 
 VIEWS = ("pa", "lat")
 PATCHES_TOPIC = "xdrr/drr_patches"
@@ -90,6 +93,7 @@ def _declare_parameters(node):
     declare(node, "max_patch_pixels", 1024 * 1024, "most pixels (width x height) of a DRR patch; a larger one "
             "is rejected before it is converted", 1, 2 ** 31 - 1)
     declare_mesh_limit(node)
+    declare_follow_spine(node)
 
 
 class RegistrationNode(ManagedNode):
@@ -101,6 +105,7 @@ class RegistrationNode(ManagedNode):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
         self.models, self.last_results, self.last_output, self._calibration = None, {}, None, None
+        self.spine = SpineEstimate()
         self.frames_done = 0
         self._frames, self._job, self._gaps, self._arrays_rejected = None, None, None, 0
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
@@ -154,7 +159,9 @@ class RegistrationNode(ManagedNode):
         else:
             self.get_logger().warning("tf2_msgs is not installed: no /tf (run tools/setup_env.sh)")
         self._subs = [self.create_subscription(DrrPatchArray, PATCHES_TOPIC, self._on_patches, result_qos()),
-                      self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models, latched_qos())]
+                      self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models, latched_qos()),
+                      self.create_subscription(SpineReconstruction, SPINE_TOPIC, lambda m: self.spine.take(self, m),
+                                               result_qos())]
         self.diagnostics.set(diag.OK, "configured", {"configure_s": f"{time.perf_counter() - t0:.3f}",
                                                      "workers": self._frames.workers}, stage="lifecycle")
         return TransitionCallbackReturn.SUCCESS
@@ -225,19 +232,30 @@ class RegistrationNode(ManagedNode):
 
     # --- work (job thread) ----------------------------------------------------------------------------------
     def _start_pose(self, label, stamp):
+        """(start pose, where it came from: 'initial', 'registration' or 'spine') of ``label``'s next fit."""
+        if not self._p("warm_start"):
+            return self.models[label].pose, "initial"
+        starts = []   # (stamp, preference, pose, source): the newest wins, of the same pair the spine
         last = self.last_results.get(label)
-        if (self._p("warm_start") and last is not None and last[1].status in USABLE
+        if (last is not None and last[1].status in USABLE
                 and 0.0 <= stamp - last[0] <= float(self._p("warm_start_max_age"))):
-            return last[1].pose, True
-        return self.models[label].pose, False
+            starts.append((last[0], 0, last[1].pose, "registration"))
+        spine = self.spine.for_pair(self, stamp)
+        if label in spine:
+            starts.append((self.spine.stamp, 1, spine[label].pose, "spine"))
+        if not starts:
+            return self.models[label].pose, "initial"
+        best = max(starts, key=lambda s: s[:2])
+        return best[2], best[3]
 
     def _register(self, header, pairs):
         t0 = time.perf_counter()
         stamp = stamp_to_seconds(header.stamp)
-        jobs, warm = {}, []
+        jobs, warm, sources = {}, [], {}
         for label, patches in pairs.items():
-            pose, is_warm = self._start_pose(label, stamp)
-            warm += [label] if is_warm else []
+            pose, source = self._start_pose(label, stamp)
+            warm += [label] if source != "initial" else []
+            sources.setdefault(source, []).append(label)
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
@@ -256,6 +274,7 @@ class RegistrationNode(ManagedNode):
         values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
                   for k, r in results.items()}
         values.update({"frame_s": f"{total:.3f}", "stamp": f"{stamp:.3f}", "warm_started": " ".join(warm),
+                       **{f"started_from_{k}": " ".join(v) for k, v in sources.items()},
                        "frames": self.frames_done})
         self.diagnostics.set(level, f"{len(results)} vertebrae registered in {total:.2f} s", values,
                              stage="registration")

@@ -3,13 +3,13 @@
 
 Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay`` into ``translator_node`` and
 ``registration_node``, records every topic (inputs and results) with ``mcap_recorder`` to
-``<out>/bag`` (default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints a
-per-vertebra table (landmark RMS against the recorded ground truth, status, confidence, seconds) for each
-X-ray pair, the latency from a pair's arrival to its registrations' publication with the core stage times
+``<out>/bag`` (default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints for
+each X-ray pair a per-vertebra table (landmark RMS against the recorded ground truth of that exposure, status,
+confidence, seconds), the latency from a pair's arrival to its registrations' publication with the core stage times
 and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``) and
 ``summary.json``. ``--processes`` runs the two nodes as separate processes instead. When the spine model
 core (issue 10, ``xdrr_ros.spine``) is installed, ``spine_model_node`` joins (in-process) and its
-clinical measures and latency are printed too.
+clinical measures, landmark RMS (the regularised vertebrae) and latency are printed too.
 """
 from __future__ import annotations
 
@@ -121,17 +121,28 @@ def _spin(nodes, pairs, timeout):
 
 def _rows(msg, truth_mm):
     from ..evaluation.errors import landmark_rms
+    from .conversions import landmarks_mm
 
     rows = []
     for r in msg.registrations:
-        fitted = 1000.0 * np.array([[p.x, p.y, p.z] for p in r.fitted.landmarks])
-        initial = 1000.0 * np.array([[p.x, p.y, p.z] for p in r.initial.landmarks])
         truth = truth_mm.get(r.label)
         rows.append({"level": r.label, "status": ["OK", "LOW_CONFIDENCE", "FAILED", "SKIPPED"][r.status],
                      "confidence": r.confidence, "seconds": r.duration, "evaluations": r.evaluations,
-                     "initial_rms_mm": None if truth is None else landmark_rms(initial, truth),
-                     "fitted_rms_mm": None if truth is None else landmark_rms(fitted, truth)})
+                     "initial_rms_mm": None if truth is None else landmark_rms(landmarks_mm(r.initial), truth),
+                     "fitted_rms_mm": None if truth is None else landmark_rms(landmarks_mm(r.fitted), truth)})
     return rows
+
+
+def _spine_landmark_rms(spine, truth_mm):
+    """Landmark RMS (mm) of the spine's vertebrae against ``truth_mm`` {label: (4, 3) mm}; None without truth."""
+    from ..evaluation.errors import landmark_rms
+    from .conversions import landmarks_mm
+
+    known = [v for v in spine.vertebrae if v.label in truth_mm]
+    if not known:
+        return None
+    return landmark_rms(np.concatenate([landmarks_mm(v) for v in known]),
+                        np.concatenate([truth_mm[v.label] for v in known]))
 
 
 def _print_table(stamp, rows):
@@ -199,10 +210,9 @@ def run(args):
 
 
 def _report(out, monitor, recorder, wall_s):
-    truth = monitor.truth_landmarks_mm()
     pairs = []
     for stamp, (_, msg) in sorted(monitor.results.items()):
-        rows = _rows(msg, truth)
+        rows = _rows(msg, monitor.truth_landmarks_mm(stamp))
         _print_table(stamp, rows)
         pairs.append({"stamp": stamp, "rows": rows})
     lat = monitor.latencies()
@@ -211,15 +221,19 @@ def _report(out, monitor, recorder, wall_s):
               f"registrations (translation {r['translation_s']:.2f} s + registration {r['registration_s']:.2f} s "
               f"core; node overhead and queueing {r['overhead_s']:.3f} s)"
               + (f"; {r['spine_latency_s']:.2f} s to the spine" if "spine_latency_s" in r else ""))
+    spine_rms = {}
     for stamp, (_, spine) in sorted(monitor.spines.items()):
         cobb = ", ".join(f"{np.degrees(c.angle):.1f} deg {c.superior_end_vertebra}-{c.inferior_end_vertebra} "
                          f"({c.plane})" for c in spine.cobb_angles) or "none"
-        print(f"spine {stamp:.3f} s: Cobb {cobb}; kyphosis T4-T12 {np.degrees(spine.kyphosis_t4_t12):.1f} deg")
+        spine_rms[stamp] = _spine_landmark_rms(spine, monitor.truth_landmarks_mm(stamp))
+        rms = "" if spine_rms[stamp] is None else f"; landmark RMS {spine_rms[stamp]:.2f} mm (regularised)"
+        print(f"spine {stamp:.3f} s: Cobb {cobb}; kyphosis T4-T12 {np.degrees(spine.kyphosis_t4_t12):.1f} deg{rms}")
     pictures = _pictures(out, monitor, monitor.results[max(monitor.results)][1]) if monitor.results else []
     spines = [{"stamp": st, "cobb_deg": [[float(np.degrees(c.angle)), c.superior_end_vertebra,
                                           c.inferior_end_vertebra, c.plane] for c in sp.cobb_angles],
                "kyphosis_t4_t12_deg": float(np.degrees(sp.kyphosis_t4_t12)),
-               "lordosis_deg": float(np.degrees(sp.lordosis))} for st, (_, sp) in sorted(monitor.spines.items())]
+               "lordosis_deg": float(np.degrees(sp.lordosis)), "landmark_rms_mm": spine_rms[st]}
+              for st, (_, sp) in sorted(monitor.spines.items())]
     summary = {"pairs_registered": len(pairs), "pairs": pairs, "latency": lat, "spines": spines, "wall_s": wall_s,
                "recording": str(recorder.path), "recorded_messages": recorder.message_count,
                "recording_error": recorder.failed, "pictures": pictures}

@@ -5,7 +5,8 @@ collects what the report needs.
 - X-ray arrivals: the time (steady clock) the last of the four messages of each stamp arrived;
 - registrations (``xdrr/registrations``) and spines (``xdrr/spine``), with their arrival times: latency =
   arrival - the pair's arrival, per stamp;
-- ground truth (``xdrr/ground_truth``, latched, optional) for the errors;
+- ground truth (``xdrr/ground_truth``, latched, optional; one per exposure when the patient moved) for the
+  errors: a pair's truth is the latest one stamped at or before it;
 - stage timings from ``/diagnostics`` (``translation_s`` of translator_node, ``frame_s`` of
   registration_node) per stamp: node overhead = latency - (translation + registration core time).
 """
@@ -13,13 +14,12 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 from xdrr_msgs.msg import SpineReconstruction, VertebraModelArray, VertebraRegistrationArray
 
-from .conversions import stamp_to_seconds
+from .conversions import landmarks_mm, stamp_to_seconds
 from .qos import diagnostics_qos, latched_qos, result_qos, xray_qos
 
 
@@ -30,7 +30,7 @@ class SessionMonitor(Node):
         super().__init__(node_name, **kwargs)
         self.image_arrivals = {}   # stamp -> {view: steady time}
         self.results = {}          # stamp -> (steady time, VertebraRegistrationArray)
-        self.truth = None
+        self.truths = {}           # stamp -> VertebraModelArray
         self.images = {}           # view -> last Image message
         self.camera_infos = {}     # view -> last CameraInfo message
         self.stage_s = {}          # (stage, stamp) -> seconds
@@ -53,7 +53,7 @@ class SessionMonitor(Node):
         self.results[round(stamp_to_seconds(msg.header.stamp), 6)] = (time.monotonic(), msg)
 
     def _on_truth(self, msg):
-        self.truth = msg
+        self.truths[round(stamp_to_seconds(msg.header.stamp), 6)] = msg
 
     def _on_diag(self, msg):
         for s in msg.status:
@@ -79,8 +79,10 @@ class SessionMonitor(Node):
             rows.append(row)
         return rows
 
-    def truth_landmarks_mm(self):
-        """{label: (4, 3) mm} of the ground truth (empty without it)."""
-        if self.truth is None:
+    def truth_landmarks_mm(self, stamp):
+        """{label: (4, 3) mm} of the ground truth of the pair stamped ``stamp`` (empty without one)."""
+        earlier = [t for t in self.truths if t <= stamp + 1e-6]
+        if not earlier:
             return {}
-        return {v.label: 1000.0 * np.array([[p.x, p.y, p.z] for p in v.landmarks]) for v in self.truth.vertebrae}
+        truth = self.truths[max(earlier)]
+        return {v.label: landmarks_mm(v) for v in truth.vertebrae}

@@ -7,7 +7,10 @@ RELIABLE by default, see there why; ``image_reliability: best_effort`` for senso
 ``xdrr/initial_models`` (``VertebraModelArray``, reliable + transient local). The four X-ray messages are
 paired by stamp (:class:`~xdrr_ros.nodes.sync.StampSynchroniser`, ``sync_tolerance`` seconds, sets older than
 ``max_age`` seconds behind the newest stamp dropped as stale). Each pair is cropped and translated about the
-latest initial models (core: ``translation.translator.Translator``) and published on ``xdrr/drr_patches``
+latest initial models, or, for a pair at most ``spine_max_age`` s after the latest regularised spine
+(``xdrr/spine``, ``follow_spine``), about that spine's vertebrae (:mod:`.spine_estimate`: the
+intraoperative update crops about the last result) (core: ``translation.translator.Translator``) and
+published on ``xdrr/drr_patches``
 (``DrrPatchArray``, RELIABLE; header = the PA image's stamp, frame = ``frame_id``). Translation runs in a
 background thread; while it is busy only the newest complete set waits
 (:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`), so a pair rate above the translation rate is shed,
@@ -30,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from rclpy.lifecycle import TransitionCallbackReturn
 from sensor_msgs.msg import CameraInfo, Image
-from xdrr_msgs.msg import DrrPatchArray, VertebraModelArray
+from xdrr_msgs.msg import DrrPatchArray, SpineReconstruction, VertebraModelArray
 
 from . import diagnostics as diag
 from .conversions import DEFAULT_FRAME_ID, drr_patch_to_msg, make_header, stamp_to_seconds
@@ -40,6 +43,7 @@ from .newest_only import NewestOnlyWorker
 from .node_base import ManagedNode, autostart, declare, declare_mesh_limit, run_node
 from .qos import XRAY_DEPTH, latched_qos, result_qos, xray_qos
 from .sequence_gaps import SequenceGaps
+from .spine_estimate import SPINE_TOPIC, SpineEstimate, declare_follow_spine
 from .sync import StampSynchroniser
 
 VIEWS = ("pa", "lat")
@@ -75,8 +79,9 @@ class TranslatorNode(ManagedNode):
         declare(self, "max_image_pixels", 4096 * 4096, "most pixels (width x height) of an X-ray image or its "
                 "CameraInfo; a larger one is rejected before it is converted", 1, 2 ** 31 - 1)
         declare_mesh_limit(self)
+        declare_follow_spine(self)
         self.translator = None
-        self.models = None
+        self.models, self.spine = None, SpineEstimate()
         self.last_patches = None
         self.processed = 0
         self._subs, self._pub, self._sync, self._library = [], None, None, None
@@ -119,6 +124,8 @@ class TranslatorNode(ManagedNode):
             self._subs.append(self.create_subscription(kind, topic, lambda m, i, k=key: self._on_xray(k, m, i), qos))
         self._subs.append(self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models,
                                                    latched_qos()))
+        self._subs.append(self.create_subscription(SpineReconstruction, SPINE_TOPIC,
+                                                   lambda m: self.spine.take(self, m), result_qos()))
 
     def close(self):
         """Wait for the set under way, drop the weights, subscriptions and publisher."""
@@ -194,11 +201,13 @@ class TranslatorNode(ManagedNode):
             self._sets_rejected += 1
             return
         header = make_header(self._p("frame_id"), matched[("pa", "image")][1][0].stamp)
-        self._worker.offer((*checked, self.models, header))
+        spine = self.spine.for_pair(self, stamp_to_seconds(header.stamp))
+        self._worker.offer((*checked, {k: spine.get(k, m) for k, m in self.models.items()}, header,
+                            "spine" if spine else "initial models"))
 
     def _translate_set(self, item):
         """Translate and publish one set (translation thread)."""
-        images, views, models, header = item
+        images, views, models, header, about = item
         t0 = time.perf_counter()
         out = DrrPatchArray(header=header)
         out.patches = self._translate(images, views, models, header)
@@ -208,7 +217,7 @@ class TranslatorNode(ManagedNode):
         self.last_patches, self.processed = out, self.processed + 1
         self.diagnostics.set(diag.OK, f"{len(models)} vertebrae translated",
                              {"translation_s": f"{secs:.4f}", "stamp": f"{stamp_to_seconds(header.stamp):.3f}",
-                              "sets_processed": self.processed}, stage="translation")
+                              "sets_processed": self.processed, "cropped_about": about}, stage="translation")
 
     def _translation_failed(self, item, error):
         # a model that does not project, a network error: reported, no crash, the next set goes on

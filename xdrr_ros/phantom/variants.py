@@ -261,18 +261,45 @@ def vertebra_motions(base, transforms, shape_variation=0.0, seed=0):
     return motions, moved
 
 
+def _rigid_motion(rng, mm, deg, centre):
+    """4x4 world: a rotation of U(+-``deg``) per axis about ``centre``, then a shift of U(+-``mm``) per axis."""
+    t = np.eye(4)
+    t[:3, :3] = euler_to_matrix(rng.uniform(-deg, deg, 3))
+    t[:3, 3] = centre + rng.uniform(-mm, mm, 3) - t[:3, :3] @ centre
+    return t
+
+
+def patient_motion(models, transforms, variant_seed, motion_seed, global_mm=2.0, global_deg=1.5, relative_mm=1.0,
+                   relative_deg=1.0):
+    """The deformity ``transforms`` {level: 4x4} of ``models`` after the patient moved a little between two
+    exposures: a global rigid motion about the spine's centre (U(+-``global_mm``), U(+-``global_deg``) per
+    axis), then each vertebra relative to the others about its body centre (U(+-``relative_mm``),
+    U(+-``relative_deg``)); seeded by (``variant_seed``, ``motion_seed``)."""
+    rng = np.random.default_rng([variant_seed, int(motion_seed), 5])
+    centre = np.mean([(transforms[lv] @ models[lv].pose)[:3, 3] for lv in models], axis=0)
+    glob = _rigid_motion(rng, global_mm, global_deg, centre)
+    moved = {}
+    for lv in sorted(models):
+        c = (transforms[lv] @ models[lv].pose)[:3, 3]
+        moved[lv] = glob @ _rigid_motion(rng, relative_mm, relative_deg, c) @ transforms[lv]
+    return moved
+
+
 def make_variant(seed=0, cobb_deg=0.0, apex="T8", half_span=4, apex_rotation_deg=None, jitter_deg=1.0,
                  jitter_mm=0.5, view_jitter=True, geometry=CArmGeometry(), levels=None, warp=True,
-                 shape_variation=0.0):
+                 shape_variation=0.0, motion_seed=None):
     """One seeded variant of the real CT (cobb 0 with zero jitters, ``view_jitter=False`` and
     ``shape_variation=0`` = the undeformed CT). ``shape_variation`` scales the per-vertebra anatomical
-    variation (1.0: published inter-subject amplitudes; 0: the CT's own shapes). ``warp=False`` skips
-    resampling the volume (ground truth only)."""
+    variation (1.0: published inter-subject amplitudes; 0: the CT's own shapes). ``motion_seed``: the same
+    patient (anatomy, deformity, C-arm) after it moved (:func:`patient_motion` with its default amplitudes).
+    ``warp=False`` skips resampling the volume (ground truth only)."""
     ct = load_ct()
     base = ct_vertebra_models(levels)
     rng = np.random.default_rng(seed)
     transforms = deformity_transforms(base, cobb_deg, apex, half_span, apex_rotation_deg, jitter_deg,
                                       jitter_mm, rng)
+    if motion_seed is not None:
+        transforms = patient_motion(base, transforms, seed, motion_seed)
     motions, moved = vertebra_motions(base, transforms, shape_variation, seed)
     identity = shape_variation <= 0 and all(np.allclose(t, np.eye(4)) for t in transforms.values())
     if identity or not warp:
@@ -284,5 +311,5 @@ def make_variant(seed=0, cobb_deg=0.0, apex="T8", half_span=4, apex_rotation_deg
     params = {"seed": seed, "cobb_deg": cobb_deg, "apex": apex, "half_span": half_span,
               "apex_rotation_deg": 0.4 * cobb_deg if apex_rotation_deg is None else apex_rotation_deg,
               "jitter_deg": jitter_deg, "jitter_mm": jitter_mm, "view_jitter": view_jitter,
-              "shape_variation": shape_variation}
+              "shape_variation": shape_variation, "motion_seed": motion_seed}
     return PhantomVariant(hu, labels, ct.affine, moved, transforms, views, params)
