@@ -16,7 +16,7 @@ registration_node:
     low_confidence: 0.9
     failed_confidence: 0.3
     confidence_calibration: "package"  # package | a JSON path | "" (uncalibrated NCC rule)
-    workers: 1                   # registration threads (CPU backend)
+    workers: 2                   # registration worker processes (1: in the node's process); same results
     warm_start: true             # start from the last usable result when recent
     warm_start_max_age: 30.0     # s (by stamp)
     warm_start_search: update    # warm starts: the update's smaller search (rigid, +-5 mm / +-4 deg), or full

@@ -171,29 +171,33 @@ def test_lifecycle_in_process(system, case):
     assert node.set_parameters([Parameter("metric", value="BOGUS")])[0].successful is False
 
 
-def test_parallel_workers_are_as_accurate(case):
-    """Two worker threads register the frame about as accurately as one (< 1 mm sequential, < 2 mm parallel:
-    not bit-identically, pycma draws from numpy's global random state, which concurrent runs share, so each
-    run's CMA-ES samples differ)."""
+def test_worker_processes_give_the_same_results(case):
+    """Two worker processes register a frame exactly as one process does (each registration seeds its own
+    optimiser), within 1 mm of the truth; a job without a model is SKIPPED."""
     from xdrr_ros.nodes.frame_registrar import FrameRegistrar
     from xdrr_ros.registration import RegistrationConfig
 
     truth, initial, _, gt = case
     jobs = {lv: ([p.view for p in gt[lv].values()], np.stack([p.image[1] for p in gt[lv].values()]), initial[lv].pose)
             for lv in LEVELS}
+    warm = {LEVELS[0]: {"popsize": 6}}
     results = []
     for workers in (1, 2):
         fr = FrameRegistrar(RegistrationConfig(restarts=0), workers)
-        fr.set_models(truth)
+        fr.set_models({lv: truth[lv] for lv in LEVELS[1:]})
+        fr.set_models(truth)                      # a model added later: the registrar is remade with it
         try:
-            results.append(fr.register_frame(jobs))
+            results.append(fr.register_frame({**jobs, "L5": jobs[LEVELS[0]]}, warm))
         finally:
             fr.close()
     from xdrr_ros.evaluation.errors import landmark_rms
 
-    for res, bound in zip(results, (ACCURACY_MM, 2.0 * ACCURACY_MM)):
-        for lv in LEVELS:
-            assert landmark_rms(res[lv].landmarks_world, truth[lv].landmarks_world()) < bound, lv
+    one, two = results
+    assert list(one) == list(two) == [*LEVELS, "L5"] and one["L5"].status.name == "SKIPPED"
+    for lv in LEVELS:
+        np.testing.assert_array_equal(one[lv].pose, two[lv].pose)
+        assert one[lv].evaluations == two[lv].evaluations
+        assert landmark_rms(one[lv].landmarks_world, truth[lv].landmarks_world()) < ACCURACY_MM, lv
 
 
 def test_services_answer_while_registering(system, case):

@@ -5,7 +5,8 @@ Subscribes ``xdrr/drr_patches`` (``DrrPatchArray``, reliable) and ``xdrr/initial
 (``VertebraModelArray``, reliable + transient local). For every patch array it registers each vertebra onto
 the middle channel of both views (core: ``registration.VertebraRegistrar``, CMA-ES on the mesh DRR: EGL
 renderer on a GPU, the C rasteriser on CPU) in a background thread, so parameter and lifecycle services
-stay responsive; ``workers`` > 1 spreads the vertebrae over threads (CPU backend). While a frame is being
+stay responsive; ``workers`` > 1 spreads the vertebrae over that many worker processes (the same results as
+one process; :mod:`.frame_registrar`). While a frame is being
 registered only the newest waiting array is kept (:class:`~xdrr_ros.nodes.newest_only.NewestOnlyWorker`: an
 older waiting one is superseded and counted). Warm start: the newest of the node's last usable result (OK /
 LOW_CONFIDENCE, at most ``warm_start_max_age`` s older than the new pair) and the latest regularised spine
@@ -81,7 +82,8 @@ def _declare_parameters(node):
     declare(node, "confidence_calibration", "package",
             "calibrated failure detection, read at configure: 'package' (the shipped calibration), a JSON path, "
             "or '' (uncalibrated: OK when the NCC confidence reaches low_confidence)")
-    declare(node, "workers", 1, "registration threads (CPU backend; the GL backend uses 1)", 1, 32)
+    declare(node, "workers", 2, "registration worker processes, each taking whole vertebrae (1: in this process); "
+            "the results do not depend on it", 1, 32)
     declare(node, "warm_start", True, "start from the last usable result when it is recent")
     declare(node, "warm_start_max_age", 30.0, "a result older than this (s, by stamp) is not a warm start",
             0.0, 86400.0)

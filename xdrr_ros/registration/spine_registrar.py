@@ -45,9 +45,13 @@ def _init_worker(config, models, started):
     started.wait(WORKER_START_TIMEOUT_S)
 
 
-def _register_task(task):
+def _register_with(registrar, task):
     label, views, targets, initial_pose, overrides = task
-    return label, _WORKER["registrar"].register(label, views, targets, initial_pose, **overrides)
+    return label, registrar.register(label, views, targets, initial_pose, **overrides)
+
+
+def _register_task(task):
+    return _register_with(_WORKER["registrar"], task)
 
 
 class SpineRegistrar:
@@ -83,13 +87,14 @@ class SpineRegistrar:
                     else:
                         os.environ[k] = v
 
-    def register_all(self, tasks, **overrides):
+    def register_all(self, tasks, task_overrides=None, **overrides):
         """{label: RegistrationResult} for tasks ``(label, patch views, targets (V, H, W), initial pose)``;
-        ``overrides`` replace RegistrationConfig fields for every task."""
+        ``overrides`` replace RegistrationConfig fields for every task, ``task_overrides`` {label: {field:
+        value}} for that task's (a warm start's smaller search)."""
+        jobs = [(lv, views, targets, pose, {**overrides, **(task_overrides or {}).get(lv, {})})
+                for lv, views, targets, pose in tasks]
         if self._pool is None:
-            return {lv: self._local.register(lv, views, targets, pose, **overrides)
-                    for lv, views, targets, pose in tasks}
-        jobs = [(lv, views, targets, pose, overrides) for lv, views, targets, pose in tasks]
+            return dict(_register_with(self._local, job) for job in jobs)
         return dict(self._pool.map(_register_task, jobs))
 
     def close(self):
