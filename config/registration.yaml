@@ -6,7 +6,9 @@ registration_node:
     frame_id: "xray_world"       # world frame of the models and results
     mesh_source: "auto"          # auto | message | phantom_ct
     metric: "NCC"                # NCC | NGI | NCC_GRAD | NMI | SSD
-    mode: "rigid"                # rigid | scale
+    mode: "rigid"                # rigid | scale | nonrigid (the pipeline's: mean shapes + shape modes; xdrr session)
+    shape_modes: 10              # nonrigid: shape modes per level (MLS + PCA of the node's mesh)
+    shape_bound_sd: 1.0          # nonrigid: search bound of each shape coefficient (SDs), the pipeline's
     popsize: 10                  # CMA-ES population
     translation_range: 0.005     # m, per axis about the start
     rotation_range: 0.1745329252 # rad (10 deg), per axis about the start
@@ -15,7 +17,7 @@ registration_node:
     seed: 0
     low_confidence: 0.9
     failed_confidence: 0.3
-    confidence_calibration: "package"  # package | a JSON path | "" (uncalibrated NCC rule)
+    confidence_calibration: "package"  # package (the shipped rigid + nonrigid ones) | a JSON path | "" (raw NCC rule)
     workers: 2                   # registration worker processes (1: in the node's process); same results
     warm_start: true             # start from the last usable result when recent
     warm_start_max_age: 30.0     # s (by stamp)

@@ -89,6 +89,22 @@ def test_fits_on_a_bound_or_not_stabilised_never_pass():
                                     f"smoothed NCC 0.500 < {cal.score_threshold:.3f}")
 
 
+def test_ok_needs_the_probability_floor_just_above_the_threshold():
+    """Between the last block with bad fits (P 0.2) and the first all-good one (P 0.98) the probability is
+    interpolated: a fit there passes the score threshold but is OK only from P >= 0.9 on, and says why not."""
+    cal = ConfidenceCalibration((0.5, 0.9, 0.95, 1.0), (0.2, 0.2, 0.98, 0.98), score_threshold=0.92)
+
+    def fit(score):
+        return fit_features([score, score], [score, score], np.zeros(6), False, True, 5.0, 10.0)
+
+    assert cal.probability(fit(0.93)) == pytest.approx(0.2 + 0.6 * 0.78)       # 0.668: above the threshold
+    assert not cal.ok(fit(0.93)) and "below P 0.90" in cal.why_not_ok(fit(0.93))
+    edge = 0.9 + 0.05 * (0.9 - 0.2) / 0.78                                       # P = 0.9 there
+    assert not cal.ok(fit(edge - 1e-4)) and cal.ok(fit(edge + 1e-4)) and cal.ok(fit(0.99))
+    assert dataclasses.replace(cal, min_ok_probability=0.0).ok(fit(0.93))       # the threshold alone
+    np.testing.assert_array_equal(cal.ok(np.stack([fit(0.93), fit(0.99)])), [False, True])
+
+
 def test_unusable_calibration_files_say_why(tmp_path):
     with pytest.raises(CalibrationError, match="no confidence calibration"):
         load_calibration(tmp_path / "missing.json")

@@ -77,3 +77,26 @@ def test_bundled_bag_second_pair_is_a_moved_exposure():
     assert 0.5 < np.median(shift_mm) and max(shift_mm) < 10.0
     assert not np.array_equal(images[0].data, images[1].data)
     np.testing.assert_array_equal(infos[0].p, infos[1].p)
+
+
+def test_bundled_bag_initial_models_are_the_spine_nodes_of_its_detections():
+    """The bag's initial models are what the spine node makes of the bag's body-centre detections, which lie
+    within a few SD (2 mm per axis) of the first exposure's true body centres."""
+    import numpy as np
+    from test_mcap import read_with_rosbags
+
+    from xdrr_ros.geometry.vertebra_frame import body_centre
+    from xdrr_ros.nodes.conversions import landmarks_mm, msg_to_vertebra
+    from xdrr_ros.nodes.spine_model_node import DEFAULT_LEVELS, SpineCore
+
+    msgs = {t: m for t, _, _, m in reversed(read_with_rosbags(ROOT / "bags" / "phantom_seed7"))}   # the first
+    centres = {lv: 1000.0 * np.array([p.position.x, p.position.y, p.position.z])
+               for lv, p in zip(DEFAULT_LEVELS, msgs["/xdrr/body_centres"].poses)}
+    truth = {v.label: body_centre(landmarks_mm(v)) for v in msgs["/xdrr/ground_truth"].vertebrae}
+    errors = np.array([centres[lv] - truth[lv] for lv in DEFAULT_LEVELS])
+    assert 0.5 < errors.std() < 4.0 and np.abs(errors).max() < 4 * 2.0
+    expected = SpineCore().initial_models(centres)
+    got = {v.label: msg_to_vertebra(v) for v in msgs["/xdrr/initial_models"].vertebrae}
+    assert list(got) == DEFAULT_LEVELS
+    for lv in DEFAULT_LEVELS:
+        np.testing.assert_allclose(got[lv].pose, expected[lv].pose, atol=1e-6)

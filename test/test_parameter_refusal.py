@@ -23,7 +23,7 @@ REFUSED = [
     ("registration", "failed_confidence", -0.1), ("registration", "workers", 0),
     ("registration", "warm_start_max_age", -1.0), ("registration", "marker_faces", -1),
     ("registration", "max_patch_pixels", 0), ("registration", "max_mesh_faces", 10 ** 9),
-    ("registration", "metric", "ZNCC"), ("registration", "mode", "nonrigid"), ("registration", "mesh_source", "x"),
+    ("registration", "metric", "ZNCC"), ("registration", "mode", "affine"), ("registration", "mesh_source", "x"),
     ("registration", "failed_confidence", 0.95),              # above low_confidence (0.9)
     ("registration", "low_confidence", 0.2),                  # below failed_confidence (0.3)
     ("spine", "marker_faces", -1), ("spine", "marker_faces", 200001), ("spine", "levels", ["T1", "X1"]),

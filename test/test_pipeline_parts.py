@@ -229,3 +229,22 @@ def test_the_update_runs_on_the_evaluation_variant_or_the_first_validation_one(m
     with pytest.raises(Chosen):
         cli.main(["evaluate", "update", "--targets", "oracle", "--json", str(tmp_path / "u.json"), *flags])
     assert chosen == [case]
+
+
+class _DiesWhenUnpickled:
+    """Unpickled in a worker, it ends the worker's process (a worker dying before its initializer runs)."""
+
+    def __reduce__(self):
+        import os
+
+        return os._exit, (3,)
+
+
+def test_spine_registrar_workers_that_die_at_start_fail_the_constructor_at_once():
+    import time
+
+    m = synthetic_vertebra()
+    t = time.perf_counter()
+    with pytest.raises(RuntimeError, match="did not start"):
+        SpineRegistrar(_DiesWhenUnpickled(), {"T1": (m.mesh, m.landmarks_local, None)}, workers=2)
+    assert time.perf_counter() - t < 60.0        # not the 300 s start timeout

@@ -289,3 +289,27 @@ def test_warm_start_from_the_latest_spine(system, case):
     node.set_parameters([Parameter("follow_spine", value=False)])
     values, _ = register(4.0)
     assert values["started_from_registration"] == " ".join(LEVELS) and "started_from_spine" not in values
+
+
+def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
+    """``mode: nonrigid`` (the pipeline's registration, ``xdrr session``): each level gets a shape model of
+    ``shape_modes`` modes; the published fitted landmarks are those of the fitted shape (the result's own),
+    not the mean shape's at the fitted pose, and still within the accuracy onto ground-truth DRR targets."""
+    from xdrr_ros.geometry.pose import apply_transform
+    from xdrr_ros.nodes.conversions import msg_to_pose
+
+    node, probe, ex = system
+    truth, _, _, gt = case
+    node.set_parameters([Parameter("mode", value="nonrigid"), Parameter("shape_modes", value=4),
+                         Parameter("warm_start", value=False)])
+    probe.patches_pub.publish(patch_array_msg(gt, 1.0))
+    assert spin_until(ex, lambda: probe.regs, 120.0)
+    shape_effect_mm = []
+    for r in probe.regs[-1].registrations:
+        assert len(r.fitted.shape_coefficients) == 4 and r.status in (0, 1), r.message
+        assert _landmark_rms(r, truth) < ACCURACY_MM, (r.label, _landmark_rms(r, truth))
+        got = np.array([[p.x, p.y, p.z] for p in r.fitted.landmarks]) * 1000.0
+        mean_shape = apply_transform(msg_to_pose(r.fitted.pose, r.fitted.scale), node._frames.landmarks(r.label))
+        np.testing.assert_allclose(got, node.last_results[r.label][1].landmarks_world, atol=1e-6)
+        shape_effect_mm.append(np.abs(got - mean_shape).max())
+    assert max(shape_effect_mm) > 1e-3      # the fitted shapes moved the landmarks

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 16000000000
   starting_time:
     nanoseconds_since_epoch: 1000000000000000000
-  message_count: 11
+  message_count: 12
   topics_with_message_count:
   - topic_metadata:
       name: /xray/pa/image
@@ -96,6 +96,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
     message_count: 2
   - topic_metadata:
+      name: /xdrr/body_centres
+      type: geometry_msgs/msg/PoseArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0
+    message_count: 1
+  - topic_metadata:
       name: /xdrr/initial_models
       type: xdrr_msgs/msg/VertebraModelArray
       serialization_format: cdr
@@ -149,6 +171,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 1000000000000000000
     duration:
       nanoseconds: 16000000000
-    message_count: 11
+    message_count: 12
   custom_data: null
   ros_distro: jazzy

@@ -5,8 +5,11 @@ The core's :class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar` over t
 with ``workers`` > 1 the vertebrae of a frame are spread over that many worker processes (each holds its own
 registrar and one-thread renderer; the CMA-ES loop, serial Python, runs side by side too), with 1 they run
 in this process, the renderer sharing each batch over the CPUs. Every registration seeds its own optimiser,
-so the results are the same whatever the number of workers. The registrar (and its workers) is made anew
-when a model's mesh or landmarks change (a new initial-models message with other meshes), not per frame.
+so the results are the same whatever the number of workers. For non-rigid registration each level gets a
+shape model of ``shape_modes`` modes (:func:`~xdrr_ros.anatomy.shape_model.build_shape_model` of its mesh, as
+``xdrr evaluate pipeline`` builds them). The registrar (and its workers) is made anew when a model's mesh or
+landmarks, or the number of shape modes, change (a new initial-models message with other meshes), not per
+frame.
 """
 from __future__ import annotations
 
@@ -21,8 +24,14 @@ class FrameRegistrar:
     def __init__(self, config, workers: int = 1):
         self.config, self.workers = config, max(1, int(workers))
         self._models = {}       # label -> (mesh, landmarks_local)
-        self._registrar, self._stale = None, True
+        self._registrar, self._stale, self._shape_modes = None, True, 0
         self._lock = threading.Lock()
+
+    def set_shape_modes(self, n):
+        """Give every model a shape model of ``n`` modes (0: none, rigid and scale fits only)."""
+        with self._lock:
+            if int(n) != self._shape_modes:
+                self._shape_modes, self._stale = int(n), True
 
     def set_models(self, models):
         """Use these {label: VertebraModel (mesh + landmarks)}; the registrar is remade if any changed."""
@@ -44,12 +53,15 @@ class FrameRegistrar:
     def prepare(self):
         """Make the registrar over the current models now (renderer objects, coarse meshes, worker processes),
         so the first frame does not pay for it (call from the thread that will register)."""
+        from ..anatomy.shape_model import build_shape_model
         from ..registration.spine_registrar import SpineRegistrar
 
         with self._lock:
             if not self._stale:
                 return
-            models = {k: (mesh, landmarks, None) for k, (mesh, landmarks) in self._models.items()}
+            n = self._shape_modes
+            models = {k: (mesh, landmarks, build_shape_model(k, mesh, landmarks, seed=0, max_modes=n) if n else None)
+                      for k, (mesh, landmarks) in self._models.items()}
             self._stale = False
         if self._registrar is not None:
             self._registrar.close()

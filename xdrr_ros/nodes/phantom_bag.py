@@ -16,8 +16,12 @@ Per pair:
   evaluation), stamped like the pair, written just before it; a pair's truth is the latest one stamped at or
   before it (the first is stamped at the start);
 
-and once, at the start, ``/xdrr/initial_models`` (``VertebraModelArray``, latched): the first exposure's ground
-truth displaced by seeded errors (U[-5, 5] mm, U[-10, 10] deg per axis, as ``xdrr demo``).
+and once, at the start, the pipeline's initialisation (``xdrr evaluate pipeline``'s): ``/xdrr/body_centres``
+(``geometry_msgs/PoseArray``, metres, T1-L2, the spine node's default ``levels``): the first exposure's true
+body centres + N(0, 2 mm) per axis (``spine.simulate_centre_detections``, seeded), as a detector would send
+them; ``/xdrr/initial_models`` (``VertebraModelArray``, latched): what the spine node makes of them (the
+levels' mean shapes at the initial spine's poses; it publishes the same when it runs), so that the bag also
+drives the translator and the registration without it.
 
 The messages are written through the recorder's :class:`~xdrr_ros.nodes.mcap_bag.BagWriter`, log time =
 stamp. Seeds of the translator's training and validation variants are refused.
@@ -53,23 +57,32 @@ def _refuse_training_seed(seed):
         raise check.UsageError(f"argument --seed: {seed} is a translator training/validation variant; choose another")
 
 
-def _models(case, seed):
-    from ..anatomy.vertebra import VertebraModel
-    from ..evaluation.errors import random_starts
-    from ..geometry.pose import pose_vector_to_matrix
+def _initialisation(case, seed):
+    """(simulated body-centre detections {label: (3,) mm}, the spine node's initial models of them)."""
+    from ..spine import simulate_centre_detections
+    from .spine_model_node import DEFAULT_LEVELS, SpineCore
 
-    levels = list(case.models)
-    starts = random_starts(len(levels), seed)
-    return {lv: VertebraModel(lv, None, case.models[lv].landmarks_local,
-                              case.models[lv].pose @ pose_vector_to_matrix(starts[k])) for k, lv in enumerate(levels)}
+    centres = simulate_centre_detections({lv: case.models[lv] for lv in DEFAULT_LEVELS}, seed=seed)
+    return centres, SpineCore().initial_models(centres)
+
+
+def _centres_msg(centres, header):
+    from .result_conversions import poses_to_pose_array
+
+    poses = {}
+    for lv, c in centres.items():
+        poses[lv] = np.eye(4)
+        poses[lv][:3, 3] = c
+    return poses_to_pose_array(poses, header)
 
 
 def _topics(w):
-    from .qos import latched_qos, xray_qos
+    from .qos import latched_qos, result_qos, xray_qos
 
     for v in ("pa", "lat"):
         w.add_topic(f"/xray/{v}/image", "sensor_msgs/msg/Image", [xray_qos()])
         w.add_topic(f"/xray/{v}/camera_info", "sensor_msgs/msg/CameraInfo", [xray_qos()])
+    w.add_topic("/xdrr/body_centres", "geometry_msgs/msg/PoseArray", [result_qos()])
     w.add_topic("/xdrr/initial_models", "xdrr_msgs/msg/VertebraModelArray", [latched_qos()])
     w.add_topic("/xdrr/ground_truth", "xdrr_msgs/msg/VertebraModelArray", [latched_qos()])
 
@@ -105,8 +118,9 @@ def write_bag(out, seed=7, cobb=35.0, pairs=2, period=15.0, repeat_exposure=Fals
     w = BagWriter(out)
     _topics(w)
     start = make_header("xray_world", T0_NS / 1e9)
-    w.write("/xdrr/initial_models", serialize_message(vertebrae_to_array_msg(_models(case, seed).values(), start)),
-            T0_NS)
+    centres, initial = _initialisation(case, seed)
+    w.write("/xdrr/body_centres", serialize_message(_centres_msg(centres, start)), T0_NS)
+    w.write("/xdrr/initial_models", serialize_message(vertebrae_to_array_msg(initial.values(), start)), T0_NS)
     w.write("/xdrr/ground_truth", serialize_message(_truth_msg(case, start)), T0_NS)
     for k in range(pairs):
         t_ns = T0_NS + int((1.0 + k * period) * 1e9)

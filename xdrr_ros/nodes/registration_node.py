@@ -55,7 +55,7 @@ MODELS_TOPIC = "xdrr/initial_models"
 OUT_TOPICS = {"registrations": "xdrr/registrations", "poses": "xdrr/vertebra_poses",
               "markers": "xdrr/vertebra_markers", "tf": "/tf"}
 METRICS = ("NCC", "NGI", "NCC_GRAD", "NMI", "SSD")
-CHOICES = {"metric": METRICS, "mode": ("rigid", "scale"), "mesh_source": SOURCES,
+CHOICES = {"metric": METRICS, "mode": ("rigid", "scale", "nonrigid"), "mesh_source": SOURCES,
            "warm_start_search": ("update", "full")}
 USABLE = (0, 1)  # OK, LOW_CONFIDENCE
 
@@ -65,7 +65,12 @@ def _declare_parameters(node):
     declare(node, "frame_id", DEFAULT_FRAME_ID, "world frame of the models and results")
     declare(node, "mesh_source", "auto", "where the vertebra meshes come from", choices=SOURCES)
     declare(node, "metric", "NCC", "similarity metric", choices=METRICS)
-    declare(node, "mode", "rigid", "registration mode", choices=CHOICES["mode"])
+    declare(node, "mode", "rigid", "registration mode: rigid, scale, or nonrigid (pose, scale and the shape modes "
+            "of each level's model, as xdrr evaluate pipeline; xdrr session uses it)", choices=CHOICES["mode"])
+    declare(node, "shape_modes", 10, "nonrigid: shape modes of each level's shape model (MLS + PCA of the node's "
+            "mesh, built when the models arrive)", 1, 50)
+    declare(node, "shape_bound_sd", 1.0, "nonrigid: search bound of each shape coefficient, in SDs (the "
+            "pipeline's, xdrr_ros.evaluation.pipeline.PIPELINE_SHAPE_BOUND_SD)", 0.0, 10.0)
     declare(node, "popsize", 10, "CMA-ES population size", 4, 200)
     declare(node, "translation_range", 0.005, "search range of each translation (m) about the start", 0.0, 0.1)
     declare(node, "rotation_range", math.radians(10.0), "search range of each rotation (rad) about the start",
@@ -106,7 +111,7 @@ class RegistrationNode(ManagedNode):
     def __init__(self, node_name: str = "registration_node", **kwargs):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
-        self.models, self.last_results, self.last_output, self._calibration = None, {}, None, None
+        self.models, self.last_results, self.last_output, self._calibrations = None, {}, None, {}
         self.spine = SpineEstimate()
         self.frames_done = 0
         self._frames, self._job, self._gaps, self._arrays_rejected = None, None, None, 0
@@ -130,17 +135,22 @@ class RegistrationNode(ManagedNode):
             rotation_range_deg=math.degrees(float(self._p("rotation_range"))),
             max_evaluations=evals or None, restarts=int(self._p("restarts")), seed=int(self._p("seed")),
             low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")),
-            calibration=self._calibration)
+            shape_bound_sd=float(self._p("shape_bound_sd")), calibration=self._calibrations.get(self._p("mode")))
+
+    def _shape_modes(self):
+        return int(self._p("shape_modes")) if self._p("mode") == "nonrigid" else 0
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         """Create the registrar (renderer), its worker threads, the publishers and subscriptions."""
-        from ..registration.calibration import load_calibration
+        from ..registration.calibration import SHIPPED_CALIBRATIONS, load_calibration
 
         t0 = time.perf_counter()
         try:
             source = self._p("confidence_calibration")
-            self._calibration = load_calibration(None if source == "package" else source) if source else None
+            cals = ([load_calibration(mode=m) for m in SHIPPED_CALIBRATIONS] if source == "package"
+                    else [load_calibration(source)] if source else [])
+            self._calibrations = {c.mode: c for c in cals}
             self._frames = FrameRegistrarFactory.make(self._config(), int(self._p("workers")))
         except Exception as e:  # noqa: BLE001 - a renderer that cannot start is a configure failure
             self.get_logger().error(f"configure failed: {e}")
@@ -184,6 +194,7 @@ class RegistrationNode(ManagedNode):
 
     # --- inputs ---------------------------------------------------------------------------------------------
     def _models_changed(self, models):
+        self._frames.set_shape_modes(self._shape_modes())
         self._frames.set_models(models)
         if self._job is not None:  # add them to the job thread's renderer before the first pair
             self._job.submit(self._frames.prepare)
@@ -263,7 +274,11 @@ class RegistrationNode(ManagedNode):
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
         from ..spine.update import UPDATE_SEARCH
 
-        small = {lb: UPDATE_SEARCH for lb in warm} if self._p("warm_start_search") == "update" else {}
+        # a warm start's rigid search is judged by the rigid calibration whatever the node's mode (a nonrigid
+        # one does not apply to it, and the raw rule let a 3.7 mm update fit pass as OK, 2026-12-22)
+        update = {**UPDATE_SEARCH, "calibration": self._calibrations.get(UPDATE_SEARCH["mode"])}
+        small = {lb: update for lb in warm} if self._p("warm_start_search") == "update" else {}
+        self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         results = self._frames.register_frame(jobs, small, **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)

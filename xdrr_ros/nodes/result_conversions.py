@@ -17,7 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from xdrr_msgs.msg import VertebraRegistration, VertebraRegistrationArray
 
 from ..anatomy.labels import sort_cranial_to_caudal
-from ..geometry.pose import split_scale
+from ..geometry.pose import apply_transform, split_scale
 from ..geometry.units import mm_to_m
 from .conversions import _copy_header, _vertebra_msg, make_header, pose_to_msg
 
@@ -33,14 +33,17 @@ STATUS_COLOURS = {0: (0.1, 0.8, 0.2, 0.8), 1: (1.0, 0.7, 0.0, 0.8), 2: (0.9, 0.1
 
 def registration_to_msg(label, result, landmarks_local, header, view_names) -> VertebraRegistration:
     """One core ``RegistrationResult`` -> ``xdrr_msgs/VertebraRegistration`` (fitted and initial models with
-    world landmarks in metres; ``header`` copied into both models)."""
+    world landmarks in metres: the fitted ones the result's own when it has them, those of its fitted shape;
+    ``header`` copied into both models)."""
     msg = VertebraRegistration()
     msg.header = _copy_header(header)
     msg.label = label
     msg.status = int(result.status)
     msg.message = str(result.message)
     coeffs = np.asarray(result.shape_coefficients, float).reshape(-1)
-    msg.fitted = _vertebra_msg(label, result.pose, landmarks_local, coeffs, _copy_header(header))
+    fitted_local = (landmarks_local if result.landmarks_world is None
+                    else apply_transform(np.linalg.inv(result.pose), result.landmarks_world))
+    msg.fitted = _vertebra_msg(label, result.pose, fitted_local, coeffs, _copy_header(header))
     msg.initial = _vertebra_msg(label, result.initial_pose, landmarks_local, None, _copy_header(header))
     sims = np.asarray(result.similarity_per_view, float).reshape(-1)
     msg.view_names = list(view_names) if len(sims) == len(view_names) else []

@@ -2,14 +2,15 @@
 """``xdrr session``: the main job through the ROS nodes, composed in ONE process (one executor).
 
 Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay`` into ``translator_node`` and
-``registration_node``, records every topic (inputs and results) with ``mcap_recorder`` to
-``<out>/bag`` (default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints for
-each X-ray pair a per-vertebra table (landmark RMS against the recorded ground truth of that exposure, status,
-confidence, seconds), the latency from a pair's arrival to its registrations' publication with the core stage times
-and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``) and
-``summary.json``. ``--processes`` runs the two nodes as separate processes instead. When the spine model
-core (issue 10, ``xdrr_ros.spine``) is installed, ``spine_model_node`` joins (in-process) and its
-clinical measures, landmark RMS (the regularised vertebrae) and latency are printed too.
+``registration_node``, records every topic (inputs and results) with ``mcap_recorder`` to ``<out>/bag``
+(default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints for each X-ray
+pair a per-vertebra table (landmark RMS against the recorded ground truth of that exposure, status,
+confidence, seconds), the latency from a pair's arrival to its registrations' publication with the core stage
+times and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``)
+and ``summary.json``. The registration is the pipeline's (``mode: nonrigid``: the levels' mean shapes with
+their shape modes, as ``xdrr evaluate pipeline``). ``--processes`` runs the two nodes as separate processes
+instead. When the spine model core (issue 10, ``xdrr_ros.spine``) is installed, ``spine_model_node`` joins
+(in-process) and its clinical measures, landmark RMS (the regularised vertebrae) and latency are printed too.
 """
 from __future__ import annotations
 
@@ -65,7 +66,7 @@ def _make_nodes(args, out):
     if not args.processes:
         nodes["translator"] = TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir",
                                                                                   value=args.weights_dir)])
-        nodes["registration"] = RegistrationNode(parameter_overrides=[mesh])
+        nodes["registration"] = RegistrationNode(parameter_overrides=[mesh, Parameter("mode", value="nonrigid")])
     import importlib.util
 
     if args.processes:  # the replay starts once both child nodes are configured (their publishers exist)
@@ -92,7 +93,7 @@ def _start_processes(args, out):
 
     return [start_node(module, ["mesh_source:=phantom_ct", *extra], out / f"{module}.log")
             for module, extra in (("translator_node", [f"weights_dir:={args.weights_dir}"] if args.weights_dir else []),
-                                  ("registration_node", []))]
+                                  ("registration_node", ["mode:=nonrigid"]))]
 
 
 def _spin(nodes, pairs, timeout):

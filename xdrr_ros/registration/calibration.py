@@ -10,7 +10,10 @@ stabilised. :class:`ConfidenceCalibration` scores a fit by the smoothed NCC of i
 on a bound or not stabilised, and maps the score to P(error < 2 mm) by isotonic regression; it is fitted by
 :func:`fit_calibration` on registrations whose true error is known (``xdrr evaluate failures``: good fits
 and injected faults on phantom variants). The OK threshold (:func:`ok_threshold`) lets at most
-``max_false_ok`` of the calibration set's bad fits (error >= 2 mm) pass, midway to the next good fit. A
+``max_false_ok`` of the calibration set's bad fits (error >= 2 mm) pass, midway to the next good fit; OK
+needs, besides, P(error < 2 mm) >= ``min_ok_probability`` (:data:`MIN_OK_PROBABILITY`): just above the
+threshold, between the last block with bad fits and the first all-good one, where no calibration fit lies,
+the interpolated probability may be as low as 0.58 (2026-12-22: a node's 3.9 mm fit was OK there). A
 logistic model on all the features was tried first and measured worse on held-out variants (it trusted the
 blurred translator outputs' high smoothed NCC; docs/reliability.md, failure detection). A calibration holds
 for the metric and mode it was fitted on (:meth:`applies_to`); :func:`load_calibration` reads a shipped one
@@ -30,6 +33,7 @@ FEATURES = ("ncc_min", "ncc_mean", "ncc_gap", "smoothed_ncc_min", "translation_s
 SMOOTH_SIGMA_PX = 2.0
 PSEUDO_COUNTS = 2.0   # of the isotonic blocks (:func:`isotonic`): P(error < 2 mm) never 0 or 1 from finite data
 SCORE_FEATURE = "smoothed_ncc_min"
+MIN_OK_PROBABILITY = 0.9   # an OK fit is at least this likely to be within 2 mm
 SHIPPED_CALIBRATIONS = {"rigid": pathlib.Path(__file__).with_name("calibration.json"),
                         "nonrigid": pathlib.Path(__file__).with_name("calibration_nonrigid.json")}
 
@@ -90,7 +94,7 @@ class ConfidenceCalibration:
     A fit that ended on a bound or did not stabilise gets probability 0 (gated out). Otherwise the
     probability is the isotonic (non-decreasing) regression of 'good' on the score over the calibration fits,
     each block's share smoothed by :data:`PSEUDO_COUNTS` (``knots``: score -> probability, linear in between);
-    OK needs ``score >= score_threshold``."""
+    OK needs ``score >= score_threshold`` and that probability at least ``min_ok_probability``."""
 
     knots_score: tuple
     knots_probability: tuple
@@ -99,6 +103,7 @@ class ConfidenceCalibration:
     mode: str = "rigid"
     features: tuple = FEATURES
     provenance: dict = field(default_factory=dict)
+    min_ok_probability: float = MIN_OK_PROBABILITY
 
     def probability(self, features):
         """P(error < 2 mm) of feature vectors (n, F) -> (n,), or (F,) -> float."""
@@ -107,9 +112,11 @@ class ConfidenceCalibration:
         return float(p[0]) if np.ndim(features) == 1 else p
 
     def ok(self, features):
-        """True where a fit passes: not gated out and its score at least the threshold."""
+        """True where a fit passes: not gated out, its score at least the threshold and its probability at
+        least ``min_ok_probability``."""
         score, gated = score_and_gate(features)
-        ok = ~gated & (score >= self.score_threshold)
+        likely = np.atleast_1d(self.probability(features)) >= self.min_ok_probability
+        ok = ~gated & (score >= self.score_threshold) & likely
         return bool(ok[0]) if np.ndim(features) == 1 else ok
 
     def why_not_ok(self, features):
@@ -118,6 +125,9 @@ class ConfidenceCalibration:
         problems = [why for why, failed in gate_failures(features).items() if failed[0]]
         if score < self.score_threshold:
             problems.append(f"smoothed NCC {score:.3f} < {self.score_threshold:.3f}")
+        elif self.probability(features) < self.min_ok_probability:
+            problems.append(f"below P {self.min_ok_probability:.2f} (smoothed NCC {score:.3f} just above the "
+                            f"threshold {self.score_threshold:.3f})")
         return (f"calibrated P(error < 2 mm) {self.probability(features):.2f}: " + "; ".join(problems)
                 if problems else "")
 

@@ -11,14 +11,16 @@ the CPUs with threads). With ``workers`` > 1 each worker process (spawned, so no
 pool is inherited) holds its own registrar with a one-thread renderer and takes whole vertebrae: the CMA-ES
 loop and the metric, serial Python in one process, then run side by side too. The models are sent to each
 worker once, at start, and the constructor returns when every worker holds them (a worker still adding its
-models would take a core from whatever runs next); workers run one BLAS / OpenMP thread each.
+models would take a core from whatever runs next), or raises at once when a worker cannot start; workers run
+one BLAS / OpenMP thread each. A program that makes one must guard its entry point
+(``if __name__ == "__main__":``): spawned workers import the main module.
 """
 from __future__ import annotations
 
 import multiprocessing
 import os
-import threading
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 from .registrar import VertebraRegistrar
 
@@ -67,25 +69,32 @@ class SpineRegistrar:
             saved = {k: os.environ.get(k) for k in _THREAD_VARS}
             os.environ.update({k: "1" for k in _THREAD_VARS})  # one BLAS / OpenMP thread per worker
             try:
-                context = multiprocessing.get_context("spawn")
-                started = context.Barrier(self.workers + 1)   # every worker has its models, not just one
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker,
-                                                 initargs=(config, models, started))
-                pending = [self._pool.submit(_noop, k) for k in range(self.workers)]  # start them all now
-                try:
-                    started.wait(WORKER_START_TIMEOUT_S)
-                except threading.BrokenBarrierError as exc:
-                    self._pool.shutdown(cancel_futures=True)
-                    raise RuntimeError("registration workers did not start (a worker could not add its models, or "
-                                       f"took over {WORKER_START_TIMEOUT_S:.0f} s)") from exc
-                for f in pending:
-                    f.result()
+                self._pool = self._start_workers(config, models)
             finally:
                 for k, v in saved.items():
                     if v is None:
                         os.environ.pop(k, None)
                     else:
                         os.environ[k] = v
+
+    def _start_workers(self, config, models):
+        """The pool, once every worker holds the models; RuntimeError at once when a worker cannot start."""
+        import cv2  # noqa: F401 - its loader edits sys.path while it imports (opencv#18502): a worker spawned
+        # meanwhile (another thread importing cv2) would inherit that path and fail to import numpy
+
+        context = multiprocessing.get_context("spawn")
+        started = context.Barrier(self.workers)   # every worker has its models before any takes a task
+        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_init_worker,
+                                   initargs=(config, models, started))
+        pending = [pool.submit(_noop, k) for k in range(self.workers)]  # start them all now
+        try:
+            for f in pending:     # a worker that dies or fails its start breaks the pool: this raises at once
+                f.result(timeout=WORKER_START_TIMEOUT_S)
+        except (BrokenProcessPool, TimeoutError) as exc:
+            pool.shutdown(cancel_futures=True)
+            raise RuntimeError("registration workers did not start (a worker could not add its models, or "
+                               f"took over {WORKER_START_TIMEOUT_S:.0f} s)") from exc
+        return pool
 
     def register_all(self, tasks, task_overrides=None, **overrides):
         """{label: RegistrationResult} for tasks ``(label, patch views, targets (V, H, W), initial pose)``;
