@@ -248,3 +248,53 @@ def test_spine_registrar_workers_that_die_at_start_fail_the_constructor_at_once(
     with pytest.raises(RuntimeError, match="did not start"):
         SpineRegistrar(_DiesWhenUnpickled(), {"T1": (m.mesh, m.landmarks_local, None)}, workers=2)
     assert time.perf_counter() - t < 60.0        # not the 300 s start timeout
+
+
+_OWNER = """
+import sys, time
+from xdrr_ros.evaluation.synthetic import synthetic_vertebra
+from xdrr_ros.registration import RegistrationConfig
+from xdrr_ros.registration.spine_registrar import SpineRegistrar
+
+if __name__ == "__main__":
+    m = synthetic_vertebra()
+    reg = SpineRegistrar(RegistrationConfig(), {"T1": (m.mesh, m.landmarks_local, None)}, workers=2)
+    print(" ".join(str(p) for p in reg._pool._processes), flush=True)
+    time.sleep(600)
+"""
+
+
+def test_spine_registrar_workers_end_when_their_owner_is_killed(tmp_path):
+    """A process holding worker processes (a registration node) killed with SIGKILL leaves no workers behind."""
+    import os
+    import pathlib
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "owner.py"
+    script.write_text(_OWNER)
+    root = pathlib.Path(__file__).resolve().parents[1]
+    owner = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONPATH": str(root)})
+    try:
+        workers = [int(p) for p in owner.stdout.readline().split()]
+        assert len(workers) == 2 and all(_alive(p) for p in workers)
+    finally:
+        owner.send_signal(signal.SIGKILL)
+        owner.wait()
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and any(_alive(p) for p in workers):
+        time.sleep(0.2)
+    assert not any(_alive(p) for p in workers)
+
+
+def _alive(pid):
+    """True while ``pid`` runs (not a zombie)."""
+    import pathlib
+
+    try:
+        return pathlib.Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (OSError, IndexError):
+        return False

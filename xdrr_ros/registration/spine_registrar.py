@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -38,7 +39,16 @@ def _make_registrar(config, models, threads=None):
     return reg
 
 
+def _exit_with_parent():
+    """End this worker when the process that started it ends, even by SIGKILL (the pool's queues do not tell
+    a worker: it holds both ends of their pipes)."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True, name="xdrr_parent").start()
+
+
 def _init_worker(config, models, started):
+    _exit_with_parent()
     try:
         _WORKER["registrar"] = _make_registrar(config, models, threads=1)
     except BaseException:
