@@ -31,7 +31,7 @@ MIB = 1 << 20
 PEAK_LIMIT = 32 * MIB
 MAX_MESSAGE = 600  # characters of a rejection: no 10 kB string echoed
 TRANSLATOR_CASES = (hi.image_cases("xray/pa/image") + hi.camera_info_cases("xray/pa/camera_info")
-                    + hi.model_cases("xdrr/initial_models"))
+                    + hi.model_cases("xdrr/initial_models") + hi.model_cases("xdrr/spine"))
 needs_peak = pytest.mark.skipif(not can_reset_peak(), reason="needs /proc/self/clear_refs (Linux) to measure")
 
 
@@ -79,15 +79,16 @@ def _wait_until(condition, timeout=30.0):
 
 
 @needs_peak
-@pytest.mark.parametrize("hostile", TRANSLATOR_CASES, ids=[c.name for c in TRANSLATOR_CASES])
+@pytest.mark.parametrize("hostile", TRANSLATOR_CASES, ids=[f"{c.topic} {c.name}" for c in TRANSLATOR_CASES])
 def test_translator_input_rejected(translator, hostile):
     node, models, views = translator
     node._on_models(models)
     rng = np.random.default_rng(len(hostile.name))
     feeds = {"xray/pa/image": lambda m: node._on_xray(("pa", "image"), m, {}),
              "xray/pa/camera_info": lambda m: node._on_xray(("pa", "camera_info"), m, {}),
-             "xdrr/initial_models": node._on_models}
-    good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models}
+             "xdrr/initial_models": node._on_models, "xdrr/spine": lambda m: node.spine.take(node, m)}
+    good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models,
+            "xdrr/spine": models}   # a spine message holds vertebrae under a header, as a model array
     _rejected(node, feeds[hostile.topic], hostile, good.get(hostile.topic))
     node._on_models(models)                                    # the next valid input is processed
     stamp = 100 + node.processed * 10

@@ -224,7 +224,7 @@ def _spine_msg(models, stamp):
     from xdrr_msgs.msg import SpineReconstruction
 
     msg = SpineReconstruction(header=make_header("xray_world", stamp))
-    msg.vertebrae = list(vertebrae_to_array_msg(models.values(), msg.header, include_mesh=True).vertebrae)
+    msg.vertebrae = list(vertebrae_to_array_msg(models.values(), msg.header).vertebrae)   # no meshes, as the spine node
     return msg
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from .conversions import stamp_to_seconds
 from .inputs import InputError, model_array
+from .model_library import MeshUnavailableError
 from .node_base import declare
 
 SPINE_TOPIC = "xdrr/spine"
@@ -20,8 +21,23 @@ def declare_follow_spine(node):
     declare(node, "spine_max_age", 30.0, "a spine older than this (s, by stamp) is not used", 0.0, 86400.0)
 
 
+class _InitialModelMeshes:
+    """The meshes of a node's initial models by label: a spine message carries none, and its vertebrae are
+    the same models moved."""
+
+    source = "phantom_ct"   # for inputs.model_array: never decode a message mesh
+
+    def __init__(self, models):
+        self.models = models or {}
+
+    def mesh(self, label, message_mesh=None):
+        if label not in self.models:
+            raise MeshUnavailableError(f"{label}: not among the initial models")
+        return self.models[label].mesh
+
+
 class SpineEstimate:
-    """The latest valid spine message of a node (its meshes from the node's mesh library)."""
+    """The latest valid spine message of a node (each vertebra with its initial model's mesh)."""
 
     def __init__(self):
         self.stamp, self.models = None, {}
@@ -30,7 +46,7 @@ class SpineEstimate:
         """Validate ``msg`` (a ``SpineReconstruction``) as the node's model arrays are; a rejected one keeps
         the previous spine, each reject is an ERROR on the node's ``input`` stage."""
         try:
-            models, rejected = model_array(msg, SPINE_TOPIC, node._library, node._p("frame_id"),
+            models, rejected = model_array(msg, SPINE_TOPIC, _InitialModelMeshes(node.models), node._p("frame_id"),
                                            int(node._p("max_mesh_faces")))
         except InputError as e:
             return node._reject(f"{e}; keeping the previous spine", e.topic)
