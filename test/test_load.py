@@ -13,6 +13,7 @@ No timing is asserted (figures come from ``bench/bench_load.py``)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -230,3 +231,25 @@ def test_pairs_lost_in_a_reader_overrun_are_counted(pipeline):
     assert all(t[f"{k[0]}_{k[1]}_dds_lost"] == 8 and t[f"{k[0]}_{k[1]}_received"] == 3 for k in INPUT_TOPICS), t
     assert t["pairs_seen"] == 11 and t["dropped_lost_dds"] == 8
     assert t["pairs_done"] + t["dropped_superseded"] == 3
+
+
+def test_node_memory_counts_its_worker_processes():
+    """The load bench's memory of a node sums its process and the processes below it (the registration
+    node's workers)."""
+    import os
+    import subprocess
+    import sys
+
+    from xdrr_ros.nodes.load_bench import _one_rss_kb, _process_tree, _rss_kb
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        deadline = time.monotonic() + 10.0
+        while _one_rss_kb(child.pid, "VmRSS") in (None, 0) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        me = os.getpid()
+        assert {me, child.pid} <= _process_tree(me) and me not in _process_tree(child.pid)
+        assert _rss_kb(me, "VmRSS") >= _one_rss_kb(me, "VmRSS") + _one_rss_kb(child.pid, "VmRSS") - 1024
+    finally:
+        child.kill()
+        child.wait()

@@ -91,7 +91,24 @@ def bag_pair(bag):
     return models, pair
 
 
-def _rss_kb(pid, field):
+def _process_tree(pid):
+    """``pid`` and every process below it (a registration node's worker processes), from /proc/*/stat."""
+    parents = {}
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+    tree, frontier = {pid}, [pid]
+    while frontier:
+        below = frontier.pop()
+        children = [c for c, parent in parents.items() if parent == below]
+        tree.update(children)
+        frontier += children
+    return tree
+
+
+def _one_rss_kb(pid, field):
     try:
         for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
             if line.startswith(field + ":"):
@@ -101,8 +118,16 @@ def _rss_kb(pid, field):
     return None
 
 
+def _rss_kb(pid, field):
+    """``field`` (VmRSS, VmHWM) in kB summed over ``pid`` and the processes below it (None when gone)."""
+    values = [v for v in (_one_rss_kb(p, field) for p in _process_tree(pid)) if v is not None]
+    return sum(values) if values else None
+
+
 class RssSampler:
-    """Each process's VmRSS at start / every sample / end and its VmHWM (the kernel's peak), in MB."""
+    """Each node's VmRSS at start / every sample / end and its VmHWM (the kernel's peak), in MB, summed over
+    the node's process and its worker processes (shared pages count in each: an upper bound; the peaks of
+    the processes are added whenever they came)."""
 
     def __init__(self, procs):
         self.procs = procs
