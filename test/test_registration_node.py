@@ -289,6 +289,19 @@ def test_warm_start_from_the_latest_spine(system, case):
     node.set_parameters([Parameter("follow_spine", value=False)])
     values, _ = register(4.0)
     assert values["started_from_registration"] == " ".join(LEVELS) and "started_from_spine" not in values
+    # initial models re-sent unchanged keep both; at other poses they are a new initialisation: start over
+    node.set_parameters([Parameter("follow_spine", value=True)])
+    taken = node.models
+    probe.models_pub.publish(vertebrae_to_array_msg(initial.values(), make_header("xray_world")))
+    assert spin_until(ex, lambda: node.models is not taken)
+    values, _ = register(4.5)
+    assert values["started_from_registration"] == " ".join(LEVELS) and node.spine.stamp == 3.0
+    moved = [VertebraModel(lv, None, m.landmarks_local, m.pose @ pose_vector_to_matrix([1, 0, 0, 0, 0, 0]))
+             for lv, m in initial.items()]
+    probe.models_pub.publish(vertebrae_to_array_msg(moved, make_header("xray_world")))
+    assert spin_until(ex, lambda: node.spine.stamp is None and not node.last_results)
+    values, _ = register(5.0)
+    assert values["started_from_initial"] == " ".join(LEVELS)
 
 
 def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):

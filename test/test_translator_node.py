@@ -268,3 +268,14 @@ def test_pair_after_a_spine_is_cropped_about_it(system, case):
     assert about == "initial models"
     for key, want in expected(initial).items():
         np.testing.assert_allclose(got[key], want, rtol=1e-6, atol=1e-6)
+    spine_pub.publish(_spine_msg(moved, 36.5))
+    assert spin_until(ex, lambda: node.spine.stamp == 36.5)
+    again = vertebrae_to_array_msg(initial.values(), make_header("xray_world"), include_mesh=True)
+    taken = node.models
+    probe.models_pub.publish(again)                                      # the same models: the spine stays
+    assert spin_until(ex, lambda: node.models is not taken)
+    assert node.spine.stamp == 36.5
+    other = [VertebraModel(lv, m.mesh, m.landmarks_local, m.pose @ pose_vector_to_matrix([1, 0, 0, 0, 0, 0]))
+             for lv, m in initial.items()]
+    probe.models_pub.publish(vertebrae_to_array_msg(other, make_header("xray_world"), include_mesh=True))
+    assert spin_until(ex, lambda: node.spine.stamp is None)             # a new initialisation: start over

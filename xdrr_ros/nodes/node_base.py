@@ -93,7 +93,8 @@ class ManagedNode(LifecycleNode):
 
     def _on_models(self, msg, topic="xdrr/initial_models"):
         """Take a VertebraModelArray (meshes from ``self._library``): the valid vertebrae become
-        ``self.models``; a rejected array keeps the previous models; each reject is an ERROR."""
+        ``self.models``; a rejected array keeps the previous models; each reject is an ERROR. Models at other
+        poses than the current ones are a new initialisation (the same ones re-sent are not)."""
         from .inputs import InputError, model_array
 
         try:
@@ -101,16 +102,17 @@ class ManagedNode(LifecycleNode):
                                            int(self._p("max_mesh_faces")))
         except InputError as e:
             return self._reject(f"{e}; keeping the previous models", e.topic)
+        new = not _same_poses(self.models, models)
         self.models = models
-        self._models_changed(models)
+        self._models_changed(models, new)
         for reason in rejected:
             self._reject(reason, topic)
         if not rejected:
             self.diagnostics.set(diag.OK, f"{len(models)} initial models", {"input": topic}, stage="input")
         return None
 
-    def _models_changed(self, models):
-        """Hook: new models were taken."""
+    def _models_changed(self, models, new_initialisation):
+        """Hook: models were taken; ``new_initialisation``: at other poses than before (start over)."""
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         """Start publishing."""
@@ -135,6 +137,15 @@ class ManagedNode(LifecycleNode):
 
     def close(self):
         """Release publishers, subscriptions and workers (subclasses; idempotent)."""
+
+
+def _same_poses(old, new):
+    """True when the model arrays ``old`` and ``new`` ({label: VertebraModel}, ``old`` may be None) hold the
+    same labels at the same poses."""
+    import numpy as np
+
+    return (old is not None and set(old) == set(new)
+            and all(np.allclose(old[k].pose, new[k].pose, rtol=0.0, atol=1e-9) for k in new))
 
 
 def declare(node, name, default, description, lo=None, hi=None, choices=None, read_only=False):

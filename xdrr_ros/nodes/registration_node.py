@@ -193,7 +193,10 @@ class RegistrationNode(ManagedNode):
         self._subs, self._pubs = [], {}
 
     # --- inputs ---------------------------------------------------------------------------------------------
-    def _models_changed(self, models):
+    def _models_changed(self, models, new_initialisation):
+        if new_initialisation:   # start over from them: no warm start from before
+            self.last_results.clear()
+            self.spine.reset()
         self._frames.set_shape_modes(self._shape_modes())
         self._frames.set_models(models)
         if self._job is not None:  # add them to the job thread's renderer before the first pair

@@ -2,7 +2,8 @@
 """The latest regularised spine (``xdrr/spine``, published by ``spine_model_node``) as the best estimate of
 the vertebrae for the next X-ray pair: ``translator_node`` crops about it and ``registration_node`` starts
 from it, as ``xdrr evaluate update`` crops about and warm-starts from the last pipeline result (the
-intraoperative update). It is used for a pair stamped at most ``spine_max_age`` s after it (``follow_spine``).
+intraoperative update). It is used for a pair stamped at most ``spine_max_age`` s after it (``follow_spine``),
+until initial models at other poses arrive (a new initialisation).
 """
 from __future__ import annotations
 
@@ -40,6 +41,10 @@ class SpineEstimate:
     """The latest valid spine message of a node (each vertebra with its initial model's mesh)."""
 
     def __init__(self):
+        self.reset()
+
+    def reset(self):
+        """Forget the spine (a new initialisation)."""
         self.stamp, self.models = None, {}
 
     def take(self, node, msg):

@@ -144,6 +144,10 @@ class TranslatorNode(ManagedNode):
         return self._state_machine.current_state[1] == "active"
 
     # --- inputs ---------------------------------------------------------------------------------------------
+    def _models_changed(self, models, new_initialisation):
+        if new_initialisation:   # crops about them from now on, not about the spine of the earlier ones
+            self.spine.reset()
+
     def _on_xray(self, key, msg, info):
         topic = self.resolve_topic_name(INPUT_TOPICS[key])
         if self._sync is None:
