@@ -23,7 +23,7 @@ from xdrr_msgs.msg import VertebraRegistration, VertebraRegistrationArray
 from xdrr_ros.benchmarks.peak_memory import can_reset_peak, peak_increase
 from xdrr_ros.nodes import hostile_inputs as hi
 from xdrr_ros.nodes.conversions import make_header, projection_to_camera_info, vertebra_to_msg, vertebrae_to_array_msg
-from xdrr_ros.nodes.qos import latched_qos, xray_qos
+from xdrr_ros.nodes.qos import latched_qos, result_qos, xray_qos
 
 MIB = 1 << 20
 #: The most a rejection may allocate: far below the 400 MB image, the 10-million-triangle mesh (an
@@ -175,7 +175,7 @@ def test_hostile_messages_over_dds(rclpy_context, tiny_weights, case):  # noqa: 
     moderately sized image and mesh exceed them): each is an ERROR on /diagnostics naming the reason, and
     the next valid set is translated."""
     from sensor_msgs.msg import CameraInfo, Image
-    from xdrr_msgs.msg import VertebraModelArray
+    from xdrr_msgs.msg import SpineReconstruction, VertebraModelArray
 
     from xdrr_ros.nodes.translator_node import TranslatorNode
 
@@ -189,16 +189,23 @@ def test_hostile_messages_over_dds(rclpy_context, tiny_weights, case):  # noqa: 
     ex.add_node(src)
     pubs = {"xray/pa/image": src.create_publisher(Image, "xray/pa/image", xray_qos(True, 50)),
             "xray/pa/camera_info": src.create_publisher(CameraInfo, "xray/pa/camera_info", xray_qos(True, 50)),
-            "xdrr/initial_models": src.create_publisher(VertebraModelArray, "xdrr/initial_models", latched_qos())}
+            "xdrr/initial_models": src.create_publisher(VertebraModelArray, "xdrr/initial_models", latched_qos()),
+            "xdrr/spine": src.create_publisher(SpineReconstruction, "xdrr/spine", result_qos())}
     models = vertebrae_to_array_msg(initial.values(), make_header("xray_world"), include_mesh=True)
     cases = [c for c in TRANSLATOR_CASES if not c.large] + [
         hi.Case("Image 300x300 carrying its data", "xray/pa/image", lambda good: hi.image_carrying(300),
                 "max_image_pixels")] + hi.model_cases("xdrr/initial_models", mesh_faces=60_000)[:1]
-    good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models}
+    good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models,
+            "xdrr/spine": models}
+
+    def message(c):   # a hostile spine: the hostile model array's header and vertebrae as a SpineReconstruction
+        m = c.build(good.get(c.topic))
+        return SpineReconstruction(header=m.header, vertebrae=m.vertebrae) if c.topic == "xdrr/spine" else m
+
     try:
         for c in cases:
             before, seen = node.rejected, len(src.diag)
-            pubs[c.topic].publish(c.build(good.get(c.topic)))
+            pubs[c.topic].publish(message(c))
             assert spin_until(ex, lambda: node.rejected > before, 10.0), c.name
             assert spin_until(ex, lambda: any(s.level == DiagnosticStatus.ERROR and c.expect in s.message
                                               and s.name.endswith(": input") for a in src.diag[seen:]
