@@ -326,3 +326,17 @@ def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
         np.testing.assert_allclose(got, node.last_results[r.label][1].landmarks_world, atol=1e-6)
         shape_effect_mm.append(np.abs(got - mean_shape).max())
     assert max(shape_effect_mm) > 1e-3      # the fitted shapes moved the landmarks
+
+
+def test_registrar_started_at_configure_is_kept_for_the_models(system, case):
+    """With ``mesh_source: phantom_ct`` the registrar (its worker processes) starts at configure with every
+    level's mesh; initial models through a message (landmarks in metres and back) do not restart it."""
+    node, probe, ex = system
+    node._job.submit(lambda: None).result(120)          # the start queued at configure has run
+    started = node._frames._registrar
+    assert started is not None and set(LEVELS) <= set(started.levels) and len(started.levels) == 14
+    taken = node.models
+    probe.models_pub.publish(vertebrae_to_array_msg(case[1].values(), make_header("xray_world")))
+    assert spin_until(ex, lambda: node.models is not taken)
+    node._job.submit(lambda: None).result(120)
+    assert node._frames._registrar is started

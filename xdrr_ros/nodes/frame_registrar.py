@@ -38,7 +38,9 @@ class FrameRegistrar:
         with self._lock:
             for label, m in models.items():
                 old = self._models.get(label)
-                if old is None or old[0] is not m.mesh or not np.array_equal(old[1], m.landmarks_local):
+                # landmarks through a message (world metres and back) differ from the model's by ~1e-13 mm
+                if old is None or old[0] is not m.mesh or not np.allclose(old[1], m.landmarks_local, rtol=0.0,
+                                                                          atol=1e-6):
                     self._models[label] = (m.mesh, np.asarray(m.landmarks_local, float))
                     self._stale = True
 

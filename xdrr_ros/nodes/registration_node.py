@@ -159,6 +159,14 @@ class RegistrationNode(ManagedNode):
         self._library = MeshLibrary(self._p("mesh_source"))
         self._library.preload()  # the CT meshes: heavy start-up belongs to configure
         self._job = ThreadPoolExecutor(1, thread_name_prefix="xdrr_frame")
+        if self._p("mesh_source") == "phantom_ct":   # the meshes are known: start the registrar (workers) now
+            from ..anatomy.vertebra import VertebraModel
+            from ..phantom.models import ct_vertebra_models
+
+            self._frames.set_shape_modes(self._shape_modes())
+            self._frames.set_models({lv: VertebraModel(lv, self._library.mesh(lv), m.landmarks_local, m.pose)
+                                     for lv, m in ct_vertebra_models().items()})
+            self._job.submit(self._frames.prepare)
         self._worker = NewestOnlyWorker(lambda frame: self._register(*frame), self._job.submit, self._frame_failed)
         self._gaps, self._arrays_rejected = SequenceGaps(), 0
         q = result_qos()
