@@ -276,3 +276,15 @@ def test_a_refit_from_stored_cases_reproduces_the_shipped_calibration(tmp_path, 
     assert refit.provenance["translator_weights_exported"] == shipped.provenance["translator_weights_exported"]
     assert refit.score_threshold == shipped.score_threshold
     np.testing.assert_array_equal(refit.knots_probability, shipped.knots_probability)
+
+
+def test_of_several_calibrations_the_one_for_the_fits_mode_applies():
+    """``RegistrationConfig.calibration`` may hold several: each fit is judged by the one fitted for its
+    metric and mode (a nonrigid node's rigid warm starts by the rigid one), none applying: the raw rule."""
+    from xdrr_ros.registration.calibration import applicable
+
+    rigid, nonrigid = (ConfidenceCalibration((0.0, 1.0), (0.0, 1.0), 0.5, mode=m) for m in ("rigid", "nonrigid"))
+    assert applicable((rigid, nonrigid), "NCC", "nonrigid") is nonrigid
+    assert applicable((rigid, nonrigid), "ncc", "rigid") is rigid
+    assert applicable((rigid, nonrigid), "NCC", "scale") is None and applicable(rigid, "NGI", "rigid") is None
+    assert applicable(rigid, "NCC", "rigid") is rigid and applicable(None, "NCC", "rigid") is None

@@ -86,7 +86,7 @@ def test_translator_input_rejected(translator, hostile):
     rng = np.random.default_rng(len(hostile.name))
     feeds = {"xray/pa/image": lambda m: node._on_xray(("pa", "image"), m, {}),
              "xray/pa/camera_info": lambda m: node._on_xray(("pa", "camera_info"), m, {}),
-             "xdrr/initial_models": node._on_models, "xdrr/spine": lambda m: node.spine.take(node, m)}
+             "xdrr/initial_models": node._on_models, "xdrr/spine": node.spine.take}
     good = {"xray/pa/camera_info": projection_to_camera_info(views["pa"]), "xdrr/initial_models": models,
             "xdrr/spine": models}   # a spine message holds vertebrae under a header, as a model array
     _rejected(node, feeds[hostile.topic], hostile, good.get(hostile.topic))

@@ -111,8 +111,8 @@ class RegistrationNode(ManagedNode):
     def __init__(self, node_name: str = "registration_node", **kwargs):
         super().__init__(node_name, **kwargs)
         _declare_parameters(self)
-        self.models, self.last_results, self.last_output, self._calibrations = None, {}, None, {}
-        self.spine = SpineEstimate()
+        self.models, self.last_results, self.last_output, self._calibrations = None, {}, None, ()
+        self.spine = SpineEstimate(self)
         self.frames_done = 0
         self._frames, self._job, self._gaps, self._arrays_rejected = None, None, None, 0
         self._subs, self._pubs, self._markers_mesh = [], {}, {}
@@ -135,7 +135,7 @@ class RegistrationNode(ManagedNode):
             rotation_range_deg=math.degrees(float(self._p("rotation_range"))),
             max_evaluations=evals or None, restarts=int(self._p("restarts")), seed=int(self._p("seed")),
             low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")),
-            shape_bound_sd=float(self._p("shape_bound_sd")), calibration=self._calibrations.get(self._p("mode")))
+            shape_bound_sd=float(self._p("shape_bound_sd")), calibration=self._calibrations)
 
     def _shape_modes(self):
         return int(self._p("shape_modes")) if self._p("mode") == "nonrigid" else 0
@@ -148,9 +148,9 @@ class RegistrationNode(ManagedNode):
         t0 = time.perf_counter()
         try:
             source = self._p("confidence_calibration")
-            cals = ([load_calibration(mode=m) for m in SHIPPED_CALIBRATIONS] if source == "package"
-                    else [load_calibration(source)] if source else [])
-            self._calibrations = {c.mode: c for c in cals}
+            # each fit is judged by the one for its mode (a nonrigid frame's rigid warm starts by the rigid one)
+            self._calibrations = (tuple(load_calibration(mode=m) for m in SHIPPED_CALIBRATIONS) if source == "package"
+                                  else (load_calibration(source),) if source else ())
             self._frames = FrameRegistrarFactory.make(self._config(), int(self._p("workers")))
         except Exception as e:  # noqa: BLE001 - a renderer that cannot start is a configure failure
             self.get_logger().error(f"configure failed: {e}")
@@ -180,7 +180,7 @@ class RegistrationNode(ManagedNode):
             self.get_logger().warning("tf2_msgs is not installed: no /tf (run tools/setup_env.sh)")
         self._subs = [self.create_subscription(DrrPatchArray, PATCHES_TOPIC, self._on_patches, result_qos()),
                       self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models, latched_qos()),
-                      self.create_subscription(SpineReconstruction, SPINE_TOPIC, lambda m: self.spine.take(self, m),
+                      self.create_subscription(SpineReconstruction, SPINE_TOPIC, self.spine.take,
                                                result_qos())]
         self.diagnostics.set(diag.OK, "configured", {"configure_s": f"{time.perf_counter() - t0:.3f}",
                                                      "workers": self._frames.workers}, stage="lifecycle")
@@ -264,7 +264,7 @@ class RegistrationNode(ManagedNode):
         if (last is not None and last[1].status in USABLE
                 and 0.0 <= stamp - last[0] <= float(self._p("warm_start_max_age"))):
             starts.append((last[0], 0, last[1].pose, "registration"))
-        spine = self.spine.for_pair(self, stamp)
+        spine = self.spine.for_pair(stamp)
         if label in spine:
             starts.append((self.spine.stamp, 1, spine[label].pose, "spine"))
         if not starts:
@@ -275,20 +275,17 @@ class RegistrationNode(ManagedNode):
     def _register(self, header, pairs):
         t0 = time.perf_counter()
         stamp = stamp_to_seconds(header.stamp)
-        jobs, warm, sources = {}, [], {}
+        jobs, sources = {}, {}
         for label, patches in pairs.items():
             pose, source = self._start_pose(label, stamp)
-            warm += [label] if source != "initial" else []
-            sources.setdefault(source, []).append(label)
+            sources[label] = source
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
+        warm = [lb for lb, source in sources.items() if source != "initial"]
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
         from ..spine.update import UPDATE_SEARCH
 
-        # a warm start's rigid search is judged by the rigid calibration whatever the node's mode (a nonrigid
-        # one does not apply to it, and the raw rule let a 3.7 mm update fit pass as OK, 2026-12-22)
-        update = {**UPDATE_SEARCH, "calibration": self._calibrations.get(UPDATE_SEARCH["mode"])}
-        small = {lb: update for lb in warm} if self._p("warm_start_search") == "update" else {}
+        small = {lb: UPDATE_SEARCH for lb in warm} if self._p("warm_start_search") == "update" else {}
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         results = self._frames.register_frame(jobs, small, **overrides)
         for label, res in results.items():
@@ -302,7 +299,8 @@ class RegistrationNode(ManagedNode):
         values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
                   for k, r in results.items()}
         values.update({"frame_s": f"{total:.3f}", "stamp": f"{stamp:.3f}", "warm_started": " ".join(warm),
-                       **{f"started_from_{k}": " ".join(v) for k, v in sources.items()},
+                       **{f"started_from_{k}": " ".join(lb for lb in sources if sources[lb] == k)
+                          for k in set(sources.values())},
                        "frames": self.frames_done})
         self.diagnostics.set(level, f"{len(results)} vertebrae registered in {total:.2f} s", values,
                              stage="registration")

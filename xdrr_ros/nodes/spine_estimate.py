@@ -38,18 +38,20 @@ class _InitialModelMeshes:
 
 
 class SpineEstimate:
-    """The latest valid spine message of a node (each vertebra with its initial model's mesh)."""
+    """The latest valid spine message of ``node`` (each vertebra with its initial model's mesh)."""
 
-    def __init__(self):
+    def __init__(self, node):
+        self.node = node
         self.reset()
 
     def reset(self):
         """Forget the spine (a new initialisation)."""
         self.stamp, self.models = None, {}
 
-    def take(self, node, msg):
+    def take(self, msg):
         """Validate ``msg`` (a ``SpineReconstruction``) as the node's model arrays are; a rejected one keeps
         the previous spine, each reject is an ERROR on the node's ``input`` stage."""
+        node = self.node
         try:
             models, rejected = model_array(msg, SPINE_TOPIC, _InitialModelMeshes(node.models), node._p("frame_id"),
                                            int(node._p("max_mesh_faces")))
@@ -60,10 +62,10 @@ class SpineEstimate:
         self.stamp, self.models = stamp_to_seconds(msg.header.stamp), models
         return None
 
-    def for_pair(self, node, stamp):
+    def for_pair(self, stamp):
         """{label: VertebraModel} of the latest spine when the node follows it and the pair stamped ``stamp``
         comes at most ``spine_max_age`` s after it (not before it); else {}."""
-        if (not self.models or not node._p("follow_spine")
-                or not 0.0 <= stamp - self.stamp <= float(node._p("spine_max_age"))):
+        if (not self.models or not self.node._p("follow_spine")
+                or not 0.0 <= stamp - self.stamp <= float(self.node._p("spine_max_age"))):
             return {}
         return self.models

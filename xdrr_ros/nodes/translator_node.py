@@ -81,7 +81,7 @@ class TranslatorNode(ManagedNode):
         declare_mesh_limit(self)
         declare_follow_spine(self)
         self.translator = None
-        self.models, self.spine = None, SpineEstimate()
+        self.models, self.spine = None, SpineEstimate(self)
         self.last_patches = None
         self.processed = 0
         self._subs, self._pub, self._sync, self._library = [], None, None, None
@@ -125,7 +125,7 @@ class TranslatorNode(ManagedNode):
         self._subs.append(self.create_subscription(VertebraModelArray, MODELS_TOPIC, self._on_models,
                                                    latched_qos()))
         self._subs.append(self.create_subscription(SpineReconstruction, SPINE_TOPIC,
-                                                   lambda m: self.spine.take(self, m), result_qos()))
+                                                   self.spine.take, result_qos()))
 
     def close(self):
         """Wait for the set under way, drop the weights, subscriptions and publisher."""
@@ -205,7 +205,7 @@ class TranslatorNode(ManagedNode):
             self._sets_rejected += 1
             return
         header = make_header(self._p("frame_id"), matched[("pa", "image")][1][0].stamp)
-        spine = self.spine.for_pair(self, stamp_to_seconds(header.stamp))
+        spine = self.spine.for_pair(stamp_to_seconds(header.stamp))
         self._worker.offer((*checked, {k: spine.get(k, m) for k, m in self.models.items()}, header,
                             "spine" if spine else "initial models"))
 

@@ -148,6 +148,13 @@ class ConfidenceCalibration:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
+def applicable(calibrations, metric, mode):
+    """The calibration among ``calibrations`` (one, a tuple of them, or None) fitted for ``metric`` and
+    ``mode`` (:meth:`ConfidenceCalibration.applies_to`), or None."""
+    several = calibrations if isinstance(calibrations, (tuple, list)) else (calibrations,)
+    return next((c for c in several if c is not None and c.applies_to(metric, mode)), None)
+
+
 def isotonic(x, y, pseudo_counts=0.0):
     """Knots (x, p) of the non-decreasing least-squares fit of y on x (pool adjacent violators; equal
     neighbours pool too, so each block is a level of the fit). With ``pseudo_counts`` a > 0 each block's mean

@@ -31,7 +31,7 @@ from ..drr.renderer import GeometryBehindSourceError
 from ..geometry.pose import apply_transform
 from ..similarity import make_metric
 from .cost import Parametrisation, RegistrationCost
-from .calibration import fit_features, smoothed
+from .calibration import applicable, fit_features, smoothed
 from .result import RegistrationResult, RegistrationStatus, classify, classify_calibrated, confidence_from_ncc
 
 
@@ -72,8 +72,8 @@ class RegistrationConfig:
     low_confidence: float = 0.9
     failed_confidence: float = 0.3
     bound_fraction: float = 0.02        # |dv| within this share of the bound counts as "at the bound"
-    # calibrated failure detection (calibration.ConfidenceCalibration); used when it applies to the metric
-    # and mode: confidence = P(landmark RMS < 2 mm), OK only at or above its threshold
+    # calibrated failure detection (calibration.ConfidenceCalibration, or a tuple of them): the one that
+    # applies to the fit's metric and mode is used: confidence = P(landmark RMS < 2 mm), OK only if it passes
     calibration: object = None
 
 
@@ -360,8 +360,8 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
     ncc_s = make_metric("NCC", smoothed(cost.targets)).score_views(smoothed(images))[0]
     conf = confidence_from_ncc(ncc_v)
     at_bound = search.at_bound(x, cfg.bound_fraction)
-    cal = cfg.calibration
-    if cal is not None and cal.applies_to(cfg.metric, cfg.mode):
+    cal = applicable(cfg.calibration, cfg.metric, cfg.mode)
+    if cal is not None:
         features = fit_features(ncc_v, ncc_s, x, at_bound, acc.converged, cfg.translation_range_mm,
                                 cfg.rotation_range_deg)
         status, message, conf = classify_calibrated(cal, features, conf, cfg.failed_confidence)
