@@ -190,3 +190,24 @@ def test_session_monitor_takes_each_pairs_own_ground_truth(rclpy_context):
                                        truth[lv].landmarks_world() + shift, atol=1e-6)
     finally:
         monitor.destroy_node()
+
+
+def test_session_spine_landmark_rms_known_answer():
+    """The session's spine figure: the landmark RMS of the regularised vertebrae against the exposure's
+    truth, over the labels the truth has; None without truth."""
+    from xdrr_msgs.msg import SpineReconstruction
+
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.nodes.session import _spine_landmark_rms
+
+    truth, *_ = small_case(64)
+    shifted = []
+    for lv, m in truth.items():
+        pose = m.pose.copy()
+        pose[:3, 3] += [3.0, 0.0, 4.0]           # 5 mm off, every landmark
+        shifted.append(VertebraModel(lv, None, m.landmarks_local, pose))
+    spine = SpineReconstruction(vertebrae=list(vertebrae_to_array_msg(shifted, make_header("xray_world")).vertebrae))
+    truth_mm = {lv: m.landmarks_world() for lv, m in truth.items()}
+    assert _spine_landmark_rms(spine, truth_mm) == pytest.approx(5.0, abs=1e-6)
+    assert _spine_landmark_rms(spine, {LEVELS[0]: truth_mm[LEVELS[0]]}) == pytest.approx(5.0, abs=1e-6)
+    assert _spine_landmark_rms(spine, {}) is None
