@@ -93,6 +93,28 @@ def test_low_confidence_outlier_is_pulled_to_its_neighbours_confident_ones_barel
             assert reg.correction_mm[lv] < 0.3, (lv, reg.correction_mm[lv])
 
 
+def test_a_scoliotic_curve_seen_with_low_confidence_is_not_drawn_flatter():
+    """Exact but low-confidence registrations (NCC 0.8: weight 0.03) and exact detections of a 50 deg curve,
+    regularised with the statistics of an upright template: the shipped SD scale (3 x lateral bending) keeps
+    the Cobb angle within 1 deg; the healthy SDs flatten it by more than 3 deg (what the pipeline showed)."""
+    v = synthetic_vertebra()
+    sagittal = np.linspace(20, -20, len(LEVELS))
+    template = synthetic_spine(LEVELS, np.zeros(len(LEVELS)), sagittal, np.zeros(len(LEVELS)))
+    stats = spine_statistics({lv: VertebraModel(lv, v.mesh, v.landmarks_local, p) for lv, p in template.items()})
+    truth = {lv: VertebraModel(lv, v.mesh, v.landmarks_local, p)
+             for lv, p in synthetic_spine(LEVELS, _deformity(50.0, "T8", 4), sagittal, np.zeros(len(LEVELS))).items()}
+    assert clinical_measures({lv: m.pose for lv, m in truth.items()}).main_cobb_deg == pytest.approx(50.0, abs=0.5)
+    weights = {lv: confidence_weight(1, 0.8) for lv in truth}
+    centres = {lv: m.pose[:3, 3] for lv, m in truth.items()}
+
+    def cobb(**kw):
+        reg = regularise(stats, truth, weights, centres=centres, **kw)
+        return clinical_measures({lv: m.pose for lv, m in reg.models.items()}).main_cobb_deg
+
+    assert cobb() == pytest.approx(50.0, abs=1.0)                # 49.5 measured
+    assert cobb(prior_sd_scale=1.0) < 47.0                       # 46.3 measured
+
+
 def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one():
     """The body-centre detections as a second observation: registrations that all drifted 6 mm together
     with low confidence (their neighbours agree, so the prior cannot tell) come back towards the

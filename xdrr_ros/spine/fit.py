@@ -15,7 +15,9 @@ starting body centre c0: ``T = [Exp(w) R0 s, c0 + t]`` (scale s and shape kept).
   rotation SD, relative translation over the translation SD (``prior='mean'``); or (``prior='difference'``,
   used after registration) the change of that deviation from one pair to the next (a deformity that varies
   smoothly along the spine, e.g. a scoliotic curve, costs little; one vertebra off its neighbours costs
-  twice) plus the mean term at a small weight;
+  twice) plus the mean term at a small weight; ``prior_sd_scale`` (rotation X / Y / Z, translation X / Y / Z)
+  multiplies the statistics' SDs in both terms (a scoliotic spine bends further than a healthy one's
+  ranges of motion, which the SDs are);
 * weak anchors to the start (``anchor_mm``, ``anchor_deg``) so that a vertebra without data stays defined.
 
 Robustness: iteratively reweighted least squares: after each solve the data weight of a vertebra whose RMS
@@ -75,6 +77,7 @@ class _Problem:
         self.mean_rot_t = np.transpose(stats.mean_relative[k, :3, :3], (0, 2, 1))
         self.mean_trans = stats.mean_relative[k, :3, 3]
         self.pair_sd = np.concatenate([stats.rotation_sd_deg[k], stats.translation_sd_mm[k]], axis=1)
+        self.pair_sd = self.pair_sd * sigmas["prior_sd_scale"]
         self.data_weight = np.ones(len(self.levels))
         self.centre_weight = np.ones(len(self.levels))
 
@@ -151,7 +154,7 @@ class _Problem:
 
 def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_landmark_mm=1.0,
               sigma_centre_mm=1.5, anchor_mm=20.0, anchor_deg=20.0, robust_iterations=3, huber_k=2.5,
-              prior="mean", mean_weight=None, centre_weights=None):
+              prior="mean", mean_weight=None, centre_weights=None, prior_sd_scale=1.0):
     """Fit the spine model (see module doc) -> :class:`SpineFit`.
 
     ``poses`` {label: 4x4 start pose} (the labels fitted, a consecutive run of ``stats.levels``);
@@ -160,14 +163,15 @@ def fit_spine(stats, poses, landmarks=None, centres=None, weights=None, sigma_la
     ``centre_weights`` {label: weight} of the centres when landmarks are given too (default 1; without
     landmarks the centres are the data and take ``weights``).
     ``prior``: 'mean' (deviation from the template's mean) or 'difference' (the change of that deviation from
-    one pair to the next, plus the mean term times ``mean_weight``, default 0.2); ``anchor_deg`` may be per
-    world axis (3,)."""
+    one pair to the next, plus the mean term times ``mean_weight``, default 0.2); ``prior_sd_scale``: scalar or
+    (6,), module doc; ``anchor_deg`` may be per world axis (3,)."""
     levels = [lv for lv in stats.levels if lv in poses]
     if prior not in ("mean", "difference"):
         raise ValueError(f"prior must be 'mean' or 'difference', got {prior!r}")
     difference = prior == "difference"
     sigmas = {"landmark": sigma_landmark_mm, "centre": sigma_centre_mm, "anchor_mm": anchor_mm,
               "anchor_deg": np.asarray(anchor_deg, float), "difference": difference,
+              "prior_sd_scale": np.broadcast_to(np.asarray(prior_sd_scale, float), (6,)),
               "mean_weight": (0.2 if difference else 1.0) if mean_weight is None else float(mean_weight)}
     prob = _Problem(stats, levels, poses, landmarks, centres, sigmas)
     q = np.array([max(float((weights or {}).get(lv, 1.0)), 0.0) for lv in levels])

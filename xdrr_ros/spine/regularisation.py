@@ -55,6 +55,16 @@ class Regularisation:
 LANDMARK_RMS_BY_CONFIDENCE = ((0.74, 8.38), (0.87, 2.84), (0.93, 1.59), (0.96, 0.79))
 SIGMA_LANDMARK_MM = 0.5
 
+# Scale of the spine model's SDs in the regularisation per component (rotation about local X = lateral
+# bending, Y, Z; translation X, Y, Z). The SDs are half a healthy spine's segmental ranges of motion (3-4 deg
+# of lateral bending); a scoliotic curve bends further, and its segmental frontal angulation changes along
+# the curve by more (a 50 deg curve over 8 levels: up to ~10 deg per level, changing by ~4 deg per level).
+# With the healthy SDs the regularisation drew every frontal curve too flat (final frontal tilts 0.81 x the
+# truth's, every Cobb angle underestimated). 3 x the lateral-bending SD was chosen on tuning variants 200,
+# 201 and 1300-1303 (never the reported seeds): Cobb error 6.00 -> 4.06 deg, landmarks 1.89 mm and AVR
+# 2.3 deg unchanged; 5 x: 3.65 deg and 1.90 mm. docs/pipeline_experiments.md, "Frontal flattening".
+DEFORMITY_SD_SCALE = (3.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+
 
 def expected_landmark_rms_mm(ncc_confidence):
     """Landmark RMS error (mm) expected of a registration of this NCC confidence: the table
@@ -79,12 +89,14 @@ def result_weight(result):
 
 
 def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", centres=None,
-               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, predicted=None, sigma_predicted_mm=None, **fit_kw):
+               sigma_centre_mm=DEFAULT_DETECTION_SD_MM, predicted=None, sigma_predicted_mm=None,
+               prior_sd_scale=DEFORMITY_SD_SCALE, **fit_kw):
     """Fit the spine model to the registered ``models`` {label: VertebraModel} with ``weights`` {label: q}
     (:func:`confidence_weight`) -> :class:`Regularisation`, the landmarks' SD that of a confident registration
     (:data:`SIGMA_LANDMARK_MM`, the one the weights are relative to); ``prior``: see
     :func:`~xdrr_ros.spine.fit.fit_spine` ('difference': a smooth deformity is not pulled towards the
-    template's posture); ``centres`` {label: (3,) mm}: the body-centre detections the initial models came
+    template's posture), its SDs scaled by ``prior_sd_scale`` (:data:`DEFORMITY_SD_SCALE`);
+    ``centres`` {label: (3,) mm}: the body-centre detections the initial models came
     from, an independent observation with SD ``sigma_centre_mm``; ``predicted`` {label: landmarks (4, 3) mm}:
     a prediction of the landmarks with SD ``sigma_predicted_mm`` per axis, given with it (module doc)."""
     poses = {lv: m.pose for lv, m in models.items()}
@@ -102,7 +114,8 @@ def regularise(stats, models, weights, corrected_mm=1.0, prior="difference", cen
             fit_weights[lv] = q + qp
     centres = {lv: np.asarray(c, float) for lv, c in (centres or {}).items() if lv in models}
     fit = fit_spine(stats, poses, landmarks=landmarks, centres=centres, weights=fit_weights,
-                    sigma_landmark_mm=SIGMA_LANDMARK_MM, sigma_centre_mm=sigma_centre_mm, prior=prior, **fit_kw)
+                    sigma_landmark_mm=SIGMA_LANDMARK_MM, sigma_centre_mm=sigma_centre_mm, prior=prior,
+                    prior_sd_scale=prior_sd_scale, **fit_kw)
     out, moved = {}, {}
     for lv, pose in fit.poses.items():
         m = models[lv]
