@@ -9,7 +9,9 @@ Between consecutive levels i (upper) and i+1 (lower) the model holds the relativ
   axial rotation): half the representative segmental range of motion of White & Panjabi (Clinical
   Biomechanics of the Spine, 2nd ed. 1990): upper thoracic lateral bending 6 deg, flexion-extension 4-6 deg,
   axial rotation 8-9 deg; T10-L1 8-9 / 12 / 2 deg; lumbar 6 / 12-17 / 2 deg; floored at 1.5 deg (an
-  assumption: ranges are motion limits, not population spreads; see :data:`ROTATION_SD_DEG`);
+  assumption: ranges are motion limits, not population spreads; see :data:`ROTATION_SD_DEG`; the
+  regularisation widens lateral bending for a deformed spine,
+  :data:`~xdrr_ros.spine.regularisation.DEFORMITY_SD_SCALE`);
 * relative translation (the lower body centre seen in the upper vertebra's frame, per axis, divided by the
   spine's scale): :data:`TRANSLATION_SD_MM`, 2 mm along the axis and 2.5 mm across: an assumption (not a
   literature table), of the order of the inter-subject spread of disc height and of segmental shear.
