@@ -347,3 +347,23 @@ def test_drr_patch_without_uncertainty_and_errors():
     msg.image = cv.array_to_image_msg(np.zeros((8, 8), np.float32))
     with pytest.raises(ImageConversionError, match="expected 32FC3"):
         cv.msg_to_drr_patch(msg)
+
+
+def test_marker_meshes_decimate_once_per_level_mesh_and_face_count():
+    """``MarkerMeshes``: the decimated mesh is made once and reused while the level's mesh and the face count
+    stay; a new mesh or another face count makes it anew (about that many faces)."""
+    from xdrr_ros.evaluation.synthetic import synthetic_vertebra
+    from xdrr_ros.nodes.result_conversions import MarkerMeshes
+
+    mesh = synthetic_vertebra().mesh
+    cache = MarkerMeshes()
+    small = cache.get("T8", mesh, 200)
+    assert cache.get("T8", mesh, 200) is small
+    assert len(small.faces) <= 1.1 * 200 < len(mesh.faces)
+    other = TwoLayerMesh(mesh.outer + 1.0, mesh.inner + 1.0, mesh.faces)
+    moved = cache.get("T8", other, 200)
+    def centre(m):
+        return (m.outer.min(0) + m.outer.max(0)) / 2
+
+    assert moved is not small and np.allclose(centre(moved), centre(small) + 1.0, atol=0.5)   # of the new mesh
+    assert cache.get("T8", other, 100) is not moved and cache.get("L1", other, 100) is not moved

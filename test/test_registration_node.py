@@ -260,8 +260,9 @@ def test_warm_start_from_the_latest_spine(system, case):
         probe.patches_pub.publish(patch_array_msg(gt, stamp))
         assert spin_until(ex, lambda: len(probe.regs) > n, 60.0)
 
-        def values():   # the frame's status is set after its results are published
-            return {v.key: v.value for v in node.diagnostics.stage_status("registration").values}
+        def values():   # the frame's status is set after its results (and markers) are published
+            status = node.diagnostics.stage_status("registration")
+            return {} if status is None else {v.key: v.value for v in status.values}
 
         assert spin_until(ex, lambda: values().get("stamp") == f"{stamp:.3f}", 10.0)
         starts = {r.label: np.array([[p.x, p.y, p.z] for p in r.initial.landmarks])

@@ -115,7 +115,7 @@ class RegistrationNode(ManagedNode):
         self.spine = SpineEstimate(self)
         self.frames_done = 0
         self._frames, self._job, self._gaps, self._arrays_rejected = None, None, None, 0
-        self._subs, self._pubs, self._markers_mesh = [], {}, {}
+        self._subs, self._pubs, self._marker_meshes = [], {}, rc.MarkerMeshes()
         autostart(self)
 
     def check_parameters(self, new):
@@ -312,26 +312,22 @@ class RegistrationNode(ManagedNode):
         usable = {k: r.pose for k, r in results.items() if int(r.status) in USABLE}
         msgs = {"registrations": rc.registrations_to_array_msg(regs, header),
                 "poses": rc.poses_to_pose_array(usable, header)}
-        if int(self._p("marker_faces")) > 0:
-            msgs["markers"] = self._markers(header, results)
         if "tf" in self._pubs:
             msgs["tf"] = rc.poses_to_tf_message(usable, header, self._p("tf_prefix"))
         for key, m in msgs.items():
             self._pubs[key].publish(m)
+        if int(self._p("marker_faces")) > 0:   # after the results: building markers takes ~0.3 s per frame
+            msgs["markers"] = self._markers(header, results)
+            self._pubs["markers"].publish(msgs["markers"])
         self.last_output = msgs
 
     def _markers(self, header, results):
         from ..anatomy.labels import level_index
-        from ..registration.multires import decimate_two_layer
 
         faces = int(self._p("marker_faces"))
         markers = []
         for k, r in results.items():
-            mesh = self._frames.mesh(k)
-            key = (k, id(mesh), faces)
-            if key not in self._markers_mesh:
-                self._markers_mesh[key] = decimate_two_layer(mesh, faces)[0]
-            small = self._markers_mesh[key]
+            small = self._marker_meshes.get(k, self._frames.mesh(k), faces)
             markers.append(rc.mesh_marker(k, level_index(k), r.pose, small.outer, small.faces, int(r.status), header))
         return rc.markers_to_array(markers, header)
 

@@ -102,6 +102,24 @@ def mesh_marker(label, index, pose_mm, vertices_mm, faces, status, header, names
     return m
 
 
+class MarkerMeshes:
+    """Each level's mesh decimated to a marker's face count, made once and kept while the level's mesh and the
+    face count stay the same (decimating 14 vertebrae takes about 0.5 s: not per published frame)."""
+
+    def __init__(self):
+        self._latest = {}   # label -> (mesh, faces, decimated mesh); holding the mesh keeps its identity unique
+
+    def get(self, label, mesh, faces):
+        """The TwoLayerMesh of ``mesh`` decimated to about ``faces`` faces."""
+        from ..registration.multires import decimate_two_layer
+
+        held = self._latest.get(label)
+        if held is None or held[0] is not mesh or held[1] != int(faces):
+            held = (mesh, int(faces), decimate_two_layer(mesh, int(faces))[0])
+            self._latest[label] = held
+        return held[2]
+
+
 def markers_to_array(markers, header=None, namespace="vertebrae") -> MarkerArray:
     """MarkerArray that first deletes the namespace's previous markers, then adds ``markers``."""
     clear = Marker(header=_copy_header(header or make_header()), ns=namespace, action=Marker.DELETEALL)

@@ -131,7 +131,7 @@ class SpineModelNode(ManagedNode):
         self.core, self.last_spine, self._centres, self._last = None, None, None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
         self._work_lock = threading.Lock()
-        self._library = MeshLibrary("phantom_ct")
+        self._library, self._marker_meshes = MeshLibrary("phantom_ct"), rc.MarkerMeshes()
         autostart(self)
 
     def check_parameters(self, new):
@@ -282,7 +282,6 @@ class SpineModelNode(ManagedNode):
 
     def _publish(self, stamp, models, corrected, fields):
         from ..anatomy.labels import level_index
-        from ..registration.multires import decimate_two_layer
 
         header = make_header(self._p("frame_id"), stamp)
         spine = SpineReconstruction(header=header)
@@ -297,7 +296,7 @@ class SpineModelNode(ManagedNode):
         if faces > 0:
             markers = []
             for k, m in models.items():
-                small = decimate_two_layer(m.mesh, faces)[0]
+                small = self._marker_meshes.get(k, m.mesh, faces)
                 markers.append(rc.mesh_marker(k, level_index(k), m.pose, small.outer, small.faces,
                                               1 if k in corrected else 0, header, "spine"))
             self._pubs["markers"].publish(rc.markers_to_array(markers, header, "spine"))
