@@ -362,6 +362,7 @@ def test_marker_meshes_decimate_once_per_level_mesh_and_face_count():
     assert len(small.faces) <= 1.1 * 200 < len(mesh.faces)
     other = TwoLayerMesh(mesh.outer + 1.0, mesh.inner + 1.0, mesh.faces)
     moved = cache.get("T8", other, 200)
+
     def centre(m):
         return (m.outer.min(0) + m.outer.max(0)) / 2
 
