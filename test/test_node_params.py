@@ -100,3 +100,26 @@ def test_bundled_bag_initial_models_are_the_spine_nodes_of_its_detections():
     assert list(got) == DEFAULT_LEVELS
     for lv in DEFAULT_LEVELS:
         np.testing.assert_allclose(got[lv].pose, expected[lv].pose, atol=1e-6)
+
+
+def test_phantom_bag_with_repeated_exposures(tmp_path):
+    """``xdrr bag phantom --repeat-exposure``: every pair repeats the first exposure (the same images and
+    calibration, one ground truth), pairs ``--period`` s apart from 1 s after the start."""
+    import numpy as np
+    from test_mcap import read_with_rosbags
+
+    from xdrr_ros.nodes.phantom_bag import T0_NS, write_bag
+
+    write_bag(tmp_path / "bag", seed=7, cobb=35.0, pairs=2, period=3.0, repeat_exposure=True)
+    msgs = read_with_rosbags(tmp_path / "bag")
+
+    def stamp(m):
+        return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec - T0_NS
+
+    assert [t for t, _, _, _ in msgs].count("/xdrr/ground_truth") == 1
+    for view in ("pa", "lat"):
+        images = [m for t, _, _, m in msgs if t == f"/xray/{view}/image"]
+        infos = [m for t, _, _, m in msgs if t == f"/xray/{view}/camera_info"]
+        assert [stamp(m) for m in images] == [stamp(m) for m in infos] == [1_000_000_000, 4_000_000_000]
+        np.testing.assert_array_equal(images[0].data, images[1].data)
+        np.testing.assert_array_equal(infos[0].p, infos[1].p)
