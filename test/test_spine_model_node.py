@@ -147,9 +147,14 @@ def _point(u, v):
     return Point(x=float(u), y=float(v), z=0.0)
 
 
-def test_registrations_give_the_spine(system):
+def test_registrations_give_the_spine(system, monkeypatch):
     node, probe, ex = system
     truth, _, _ = small_case()
+
+    def no_decimation(*args):   # the markers' meshes were made at configure, not per spine
+        raise AssertionError("decimated a marker mesh after configure")
+
+    monkeypatch.setattr("xdrr_ros.registration.multires.decimate_two_layer", no_decimation)
     arr = VertebraRegistrationArray(header=make_header("xray_world", 7.0))
     for i, lv in enumerate(LEVELS):
         r = VertebraRegistration(header=make_header("xray_world", 7.0), label=lv, status=1 if i == 1 else 0,

@@ -53,7 +53,7 @@ from . import diagnostics as diag
 from . import result_conversions as rc
 from .conversions import DEFAULT_FRAME_ID, make_header, msg_to_vertebra, stamp_to_seconds, vertebrae_to_array_msg
 from .inputs import InputError, check_count, xray_view
-from .model_library import MeshLibrary
+from .model_library import MeshLibrary, MeshUnavailableError
 from .node_base import ManagedNode, autostart, declare, lifecycle_state, run_node
 from .qos import latched_qos, result_qos, xray_qos
 
@@ -174,9 +174,22 @@ class SpineModelNode(ManagedNode):
         for v in VIEWS:
             self._subs.append(self.create_subscription(CameraInfo, f"xray/{v}/camera_info",
                                                        lambda m, v=v: self._on_info(v, m), xray_qos()))
+        self._prepare_meshes()
         self.diagnostics.set(diag.OK, "configured", {"configure_s": f"{time.perf_counter() - t0:.3f}"},
                              stage="lifecycle")
         return TransitionCallbackReturn.SUCCESS
+
+    def _prepare_meshes(self):
+        """Load the levels' meshes and decimate their markers now, not at the first spine (several seconds
+        in a process of its own: the CT's meshes, then 0.5 s of decimation)."""
+        self._library.preload()
+        faces = int(self._p("marker_faces"))
+        if faces > 0:
+            for label in self._p("levels"):
+                try:
+                    self._marker_meshes.get(label, self._library.mesh(label), faces)
+                except MeshUnavailableError:   # refused with its reason when its registration comes
+                    continue
 
     def close(self):
         """Drop the core, publishers and subscriptions (after the regularisation under way, if any)."""
