@@ -44,6 +44,8 @@ BAD = [
     ("bench translator --json {file}/t.json", "--json"),
     ("bench hostile --mesh-faces 0 --json {tmp}/h.json", "--mesh-faces"),
     ("bench hostile --json {file}/h.json", "--json"),
+    ("bench markers --faces 0", "--faces"),
+    ("bench markers --json {file}/m.json", "--json"),
     ("evaluate separation --trials 0 --json {tmp}/t.json", "--trials"),
     ("evaluate separation --levels T1,Q1 --json {tmp}/t.json", "--levels"),
     ("evaluate separation --metrics NCC,FOO --json {tmp}/t.json", "--metrics"),

@@ -26,6 +26,7 @@ COMMANDS = {
     ("bench", "phantom"): ("xdrr_ros.benchmarks.phantom", "benchmark X-ray simulation and mesh extraction"),
     ("bench", "translator"): ("xdrr_ros.benchmarks.translator", "benchmark the translator, high-pass on and off"),
     ("bench", "hostile"): ("xdrr_ros.nodes.hostile_bench", "peak memory while the nodes reject hostile input"),
+    ("bench", "markers"): ("xdrr_ros.nodes.marker_bench", "building vertebra markers: decimated per frame vs once"),
     ("evaluate", "separation"): ("xdrr_ros.evaluation.separation_cli", "paper Table II: structure separation"),
     ("train", "translator"): ("xdrr_ros.translation.train_cli", "train one view's X-ray -> DRR translator"),
     ("evaluate", "translator"): ("xdrr_ros.evaluation.translator_quality", "paper Table I: translated vs GT DRR"),

@@ -316,7 +316,7 @@ class RegistrationNode(ManagedNode):
             msgs["tf"] = rc.poses_to_tf_message(usable, header, self._p("tf_prefix"))
         for key, m in msgs.items():
             self._pubs[key].publish(m)
-        if int(self._p("marker_faces")) > 0:   # after the results: building markers takes ~0.3 s per frame
+        if int(self._p("marker_faces")) > 0:   # after the results: 14 markers take ~0.2 s to build
             msgs["markers"] = self._markers(header, results)
             self._pubs["markers"].publish(msgs["markers"])
         self.last_output = msgs

@@ -104,7 +104,7 @@ def mesh_marker(label, index, pose_mm, vertices_mm, faces, status, header, names
 
 class MarkerMeshes:
     """Each level's mesh decimated to a marker's face count, made once and kept while the level's mesh and the
-    face count stay the same (decimating 14 vertebrae takes about 0.5 s: not per published frame)."""
+    face count stay the same (decimating 14 vertebrae took 0.16 s per frame, ``xdrr bench markers``)."""
 
     def __init__(self):
         self._latest = {}   # label -> (mesh, faces, decimated mesh); holding the mesh keeps its identity unique

@@ -181,7 +181,7 @@ class SpineModelNode(ManagedNode):
 
     def _prepare_meshes(self):
         """Load the levels' meshes and decimate their markers now, not at the first spine (several seconds
-        in a process of its own: the CT's meshes, then 0.5 s of decimation)."""
+        in a process of its own: the CT's meshes, then the decimation, ``xdrr bench markers``)."""
         self._library.preload()
         faces = int(self._p("marker_faces"))
         if faces > 0:
