@@ -21,7 +21,7 @@ registration_node:
     workers: 2                   # registration worker processes (1: in the node's process); same results
     warm_start: true             # start from the last usable result when recent
     warm_start_max_age: 30.0     # s (by stamp)
-    warm_start_search: update    # warm starts: the update's smaller search (rigid, +-5 mm / +-4 deg), or full
+    warm_start_search: update    # warm starts: the update's smaller search (rigid at the last shape, +-5 mm / +-4 deg), or full
     marker_faces: 1500           # faces per vertebra marker; 0 = no markers
     tf_prefix: "vertebra_"       # TF child frame = <tf_prefix><label>
     max_patch_pixels: 1048576    # most pixels (width x height) of a DRR patch (1024^2); larger: rejected

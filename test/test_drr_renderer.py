@@ -133,6 +133,13 @@ def test_shape_modes_equal_explicitly_deformed_mesh(blob, backend):
         err = np.abs(got[i] - want)
         assert np.percentile(err, 99.9) < 1e-4 * want.max()
         assert np.mean(err > 1e-2 * want.max()) < 1e-3
+    # one shape for the whole batch (a fit at a fixed shape; the CPU backend applies it once): the same images
+    same = r.render("m", poses, np.repeat(coeffs[:1], 4, axis=0))
+    d = np.tensordot(coeffs[0], modes, axes=1)
+    r.add_object("explicit", TwoLayerMesh(blob.outer + d[0], blob.inner + d[1], blob.faces))
+    want = r.render("explicit", poses)
+    assert np.percentile(np.abs(same - want), 99.9) < 1e-4 * want.max()
+    np.testing.assert_allclose(same[0], got[0], rtol=0, atol=1e-3 * want.max())
     # zero coefficients == no modes
     r.add_object("plain", blob)
     np.testing.assert_allclose(r.render("m", poses, np.zeros((4, k))), r.render("plain", poses), atol=1e-6)

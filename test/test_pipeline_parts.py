@@ -115,7 +115,7 @@ def test_update_spine_follows_a_small_motion():
     from xdrr_ros.geometry.patch import patch_views
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.spine import spine_statistics
-    from xdrr_ros.spine.update import update_config, update_spine
+    from xdrr_ros.spine.update import update_spine
 
     ct = ct_vertebra_models()
     levels = ["T7", "T8", "T9"]
@@ -134,12 +134,39 @@ def test_update_spine_follows_a_small_motion():
         r.set_views(pv)
         targets[lv] = (pv, r.render(lv, (motion @ ct[lv].pose)[None])[0])
     models = {lv: (ct[lv].mesh, ct[lv].landmarks_local, None) for lv in levels}
-    with SpineRegistrar(update_config(RegistrationConfig()), models) as reg:
+    with SpineRegistrar(RegistrationConfig(), models) as reg:
         new, results, _, sec = update_spine(stats, reg, last, targets)
     for lv in levels:
         truth = (motion[:3, :3] @ ct[lv].landmarks_world().T).T + motion[:3, 3]
         assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5, lv
     assert set(sec) == {"registration", "regularisation"}
+
+
+def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
+    """Every vertebra is re-registered from its last pose with the update's search at its own last shape
+    coefficients held fixed (a vertebra without them: the model as added); the new models keep that shape."""
+    from xdrr_ros.phantom.models import ct_vertebra_models
+    from xdrr_ros.registration import RegistrationResult
+    from xdrr_ros.spine import spine_statistics
+    from xdrr_ros.spine.update import UPDATE_SEARCH, update_spine
+
+    ct = ct_vertebra_models()
+    last = {lv: ct[lv] for lv in ("T7", "T8")}
+    last["T7"] = type(ct["T7"])("T7", ct["T7"].mesh, ct["T7"].landmarks_local, ct["T7"].pose, np.array([0.5, -1.0]))
+    calls = []
+
+    class Recorder:
+        def register_all(self, tasks, task_overrides=None, **overrides):
+            calls.append((tasks, task_overrides, overrides))
+            return {lv: RegistrationResult.skipped(pose, "recorded") for lv, _, _, pose in tasks}
+
+    targets = {lv: ([], np.zeros((2, 4, 4))) for lv in last}
+    new, _, _, _ = update_spine(spine_statistics(ct), Recorder(), last, targets, seed=7)
+    (tasks, per_task, overrides), = calls
+    assert [t[0] for t in tasks] == ["T7", "T8"] and overrides == {"seed": 7}
+    assert per_task["T7"] == {**UPDATE_SEARCH, "fixed_shape": (0.5, -1.0)}
+    assert per_task["T8"] == {**UPDATE_SEARCH, "fixed_shape": ()}
+    np.testing.assert_array_equal(new["T7"].shape_coefficients, [0.5, -1.0])
 
 
 def test_registration_targets_crop_about_the_models_translated_or_oracle():

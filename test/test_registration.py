@@ -139,6 +139,45 @@ def test_nonrigid_shape_search_stays_within_its_bound():
     assert np.all(np.abs(u) <= 0.5 + 1e-9) and u[0] > 0 > u[1], u   # towards the true 1.2 / -0.8, bounded
 
 
+def test_rigid_fit_at_a_fixed_shape_follows_that_shape():
+    """A warm start's rigid fit at the last fitted shape (``fixed_shape``, through the registrar): the pose is
+    recovered and the fitted landmarks are that shape's; the same fit at the mean shape leaves the shape's
+    effect on the landmarks as error."""
+    from xdrr_ros.registration import VertebraRegistrar
+
+    sm, views, _, gt, target = _shaped_scene()
+    reg = VertebraRegistrar(RegistrationConfig(seed=2, restarts=0, coarse_faces=0))
+    reg.add_model("L1", sm.mesh(), sm.landmarks(), shape_model=sm)
+    init = gt @ pose_vector_to_matrix([1.5, -1.0, 1.0, 2.0, -2.0, 1.5])
+    truth = apply_transform(gt, sm.landmarks(U_TRUE))
+    fixed = reg.register("L1", views, target, init, fixed_shape=tuple(U_TRUE))
+    mean = reg.register("L1", views, target, init)
+    np.testing.assert_array_equal(fixed.shape_coefficients, U_TRUE)
+    assert fixed.parameter_names == ("tx", "ty", "tz", "rx", "ry", "rz")
+    assert landmark_rms(fixed.landmarks_world, truth) < 0.25   # 2.3 mm pixels
+    assert landmark_rms(mean.landmarks_world, truth) > 3 * landmark_rms(fixed.landmarks_world, truth), \
+        landmark_rms(mean.landmarks_world, truth)
+    assert len(mean.shape_coefficients) == 0
+    one = Parametrisation("scale", 3, (0.5,))      # missing trailing coefficients are 0
+    np.testing.assert_array_equal(one.shape_coefficients(np.zeros((2, 7))), [[0.5, 0, 0]] * 2)
+
+
+def test_fixed_shape_the_model_cannot_take_fails(scene):
+    """A fixed shape without a shape model, with more coefficients than modes or non-finite ones is unusable
+    input (FAILED, saying why); a non-rigid fit with a fixed shape is a wrong configuration (raises)."""
+    m, views, r, gt, target = scene
+    sm, sviews, sr, sgt, starget = _shaped_scene()
+    cases = [(r, views, target, gt, (1.0,), None, "needs a shape model"),
+             (sr, sviews, starget, sgt, (0.1, 0.2, 0.3, 0.4), sm, "4 coefficients does not fit"),
+             (sr, sviews, starget, sgt, (np.nan,), sm, "non-finite")]
+    for renderer, vs, tg, pose, u, model, why in cases:
+        res = register(renderer, "v", vs, tg, pose, RegistrationConfig(fixed_shape=u), shape_model=model)
+        assert res.status == RegistrationStatus.FAILED and why in res.message, res.message
+    with pytest.raises(ValueError, match="no fixed_shape"):
+        register(sr, "v", sviews, starget, sgt, RegistrationConfig(mode="nonrigid", fixed_shape=(0.1,)),
+                 shape_model=sm)
+
+
 def test_blank_target_fails(scene):
     m, views, r, gt, target = scene
     res = register(r, "v", views, np.zeros_like(target), gt)

@@ -308,7 +308,8 @@ def test_warm_start_from_the_latest_spine(system, case):
 def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
     """``mode: nonrigid`` (the pipeline's registration, ``xdrr session``): each level gets a shape model of
     ``shape_modes`` modes; the published fitted landmarks are those of the fitted shape (the result's own),
-    not the mean shape's at the fitted pose, and still within the accuracy onto ground-truth DRR targets."""
+    not the mean shape's at the fitted pose, and still within the accuracy onto ground-truth DRR targets. A
+    warm-started fit holds the start's shape fixed; a start whose shape the models cannot take FAILS."""
     from xdrr_ros.geometry.pose import apply_transform
     from xdrr_ros.nodes.conversions import msg_to_pose
 
@@ -327,6 +328,28 @@ def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
         np.testing.assert_allclose(got, node.last_results[r.label][1].landmarks_world, atol=1e-6)
         shape_effect_mm.append(np.abs(got - mean_shape).max())
     assert max(shape_effect_mm) > 1e-3      # the fitted shapes moved the landmarks
+    # a warm start: the update's rigid search at the last fitted shape, held fixed (spine.update.warm_search)
+    first = {lv: node.last_results[lv][1] for lv in LEVELS}
+    node.set_parameters([Parameter("warm_start", value=True)])
+    probe.patches_pub.publish(patch_array_msg(gt, 2.0))
+    assert spin_until(ex, lambda: len(probe.regs) >= 2, 120.0)
+    for r in probe.regs[-1].registrations:
+        res = node.last_results[r.label][1]
+        np.testing.assert_array_equal(res.shape_coefficients, first[r.label].shape_coefficients)
+        np.testing.assert_array_equal(r.fitted.shape_coefficients, first[r.label].shape_coefficients)
+        assert len(res.parameters) == 6 and _landmark_rms(r, truth) < ACCURACY_MM, (r.label, r.message)
+    # a spine whose coefficients the shape models cannot take: FAILED, saying so, not a mean-shape fit
+    from xdrr_msgs.msg import SpineReconstruction
+
+    spine = SpineReconstruction(header=make_header("xray_world", 2.0))
+    spine.vertebrae = list(vertebrae_to_array_msg(
+        [type(truth[lv])(lv, None, truth[lv].landmarks_local, truth[lv].pose, np.full(6, 0.1)) for lv in LEVELS],
+        spine.header).vertebrae)
+    probe.create_publisher(SpineReconstruction, "xdrr/spine", result_qos()).publish(spine)
+    assert spin_until(ex, lambda: node.spine.stamp == 2.0)
+    probe.patches_pub.publish(patch_array_msg(gt, 3.0))
+    assert spin_until(ex, lambda: len(probe.regs) >= 3, 120.0)
+    assert all(r.status == 2 and "6 coefficients does not fit" in r.message for r in probe.regs[-1].registrations)
 
 
 def test_registrar_started_at_configure_is_kept_for_the_models(system, case):

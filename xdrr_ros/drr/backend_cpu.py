@@ -41,9 +41,8 @@ class CPUBackend:
         tmp = None if single else np.empty((n_img, h, w), dtype="f4")
         for c, (obj, inst, coeffs) in enumerate(prepared):
             dst = out.reshape(n_img, h, w) if single else tmp
-            coefs = np.repeat(coeffs, n_views, axis=0) if coeffs is not None else np.zeros((n_img, 0))
-            modes = obj.modes if coeffs is not None else obj.modes[:0]
-            cpu_raster.raster(inst.reshape(n_img, 4, 4), view_of, obj.base, modes, coefs, obj.faces,
+            base, modes, coefs = _shaped(obj, coeffs, n_views, n_img)
+            cpu_raster.raster(inst.reshape(n_img, 4, 4), view_of, base, modes, coefs, obj.faces,
                               obj.n_outer_faces, self.alphas, g, dst, pool=self._pool, threads=self.threads)
             if single:
                 continue
@@ -58,3 +57,13 @@ class CPUBackend:
         if self._pool is not None:
             self._pool.shutdown(wait=False)
             self._pool = None
+
+
+def _shaped(obj, coeffs, n_views, n_img):
+    """(base vertices, modes, per-image coefficients) for the rasteriser; one shape for the whole batch (a fit
+    at a fixed shape) is applied to the base once instead of per image."""
+    if coeffs is None:
+        return obj.base, obj.modes[:0], np.zeros((n_img, 0))
+    if np.all(coeffs == coeffs[:1]):
+        return obj.base + np.tensordot(coeffs[0], obj.modes, axes=1), obj.modes[:0], np.zeros((n_img, 0))
+    return obj.base, obj.modes, np.repeat(coeffs, n_views, axis=0)

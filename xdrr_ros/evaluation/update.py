@@ -6,14 +6,14 @@ patient moves a little (:func:`moved_variant_data`, :func:`xdrr_ros.phantom.vari
 global rigid motion about the spine's centre (U(+-2 mm), U(+-1.5 deg) per axis) and each vertebra relative to
 the others (U(+-1 mm), U(+-1 deg) about its body centre), seeded; the volume is re-warped and a new
 pair simulated with the same C-arm. Every vertebra is re-registered warm-started from the last result: its
-fitted shape (the shape model at the last coefficients, as a fixed mesh) at its last pose, rigid, with a
-smaller search (:data:`xdrr_ros.spine.update.UPDATE_SEARCH`; the core call
-:func:`xdrr_ros.spine.update.update_spine`), on the translator's middle channel of patches cropped about the
+fitted shape (the shape model at the last coefficients, held fixed) at its last pose, rigid, with a smaller
+search (:func:`xdrr_ros.spine.update.warm_search`, as the registration node's warm starts; the core call
+:func:`xdrr_ros.spine.update.update_spine`, with the pipeline's registrar), on the translator's middle channel
+of patches cropped about the
 last result; then regularised, with the last result moved by the spine's global motion as a prediction of
 every vertebra (:func:`xdrr_ros.spine.update.regularise_update`; no detections: they predate the motion).
-Timed: translation + registration + regularisation of the update (the models of the last result are added to
-the registrar when it arrives, before the next pair: reported separately; the simulated radiographs are
-formed before, as the C-arm would deliver them, as in :mod:`.pipeline`).
+Timed: translation + registration + regularisation of the update (the simulated radiographs are formed
+before, as the C-arm would deliver them, as in :mod:`.pipeline`).
 """
 from __future__ import annotations
 
@@ -53,26 +53,19 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
 
 
-def update_once(setup, last, data, displays, seed, workers):
+def update_once(setup, last, data, displays, seed):
     """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
-    -> (final models, results, regularisation, seconds per stage, seconds to prepare the warm registrar)."""
-    from ..registration.spine_registrar import SpineRegistrar
-    from ..spine.update import update_config, update_spine, warm_models
+    with the pipeline's registrar -> (final models, results, regularisation, seconds per stage)."""
+    from ..spine.update import update_spine
     from .pipeline import registration_targets
 
     t = time.perf_counter()
-    registrar = SpineRegistrar(update_config(setup.registrar.config), warm_models(last, setup.shape_models), workers)
-    prepare_s = time.perf_counter() - t
-    try:
-        t = time.perf_counter()
-        targets = registration_targets(setup, data.models, data.views, displays, last)
-        translation_s = time.perf_counter() - t
-        models, results, reg, sec = update_spine(setup.stats, registrar, last, targets, seed)
-    finally:
-        registrar.close()
+    targets = registration_targets(setup, data.models, data.views, displays, last)
+    translation_s = time.perf_counter() - t
+    models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed)
     sec = {"translation": translation_s, **sec}
     sec["total"] = sum(sec.values())
-    return models, results, reg, sec, prepare_s
+    return models, results, reg, sec
 
 
 def add_arguments(parser):
@@ -104,21 +97,23 @@ def run(args):
     setup = build_setup(pipeline_config(), args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     with_xray = args.targets == "translator"
     truth, views, displays = load_case(seed, setup.templates, with_xray)
-    stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
-    setup.registrar.close()
-    last, rows = stages["final"], []
-    first = landmark_stats(_errors(last, truth))
-    for k in range(args.updates):
-        data = moved_variant_data(seed, k + 1, with_xray=with_xray)
-        displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if with_xray else None
-        new, results, reg, sec, prepare_s = update_once(setup, last, data, displays, seed + k + 1, args.workers)
-        new_truth = {lv: data.models[lv] for lv in last}
-        rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
-                     "after": landmark_stats(_errors(new, new_truth)), "seconds": sec, "prepare_seconds": prepare_s,
-                     "statuses": {lv: r.status.name for lv, r in results.items()}, "corrected": reg.corrected})
-        last = new
-        print(f"update {k + 1}: landmarks {rows[-1]['before']['landmark_mean_mm']:.2f} (last result on the new pair)"
-              f" -> {rows[-1]['after']['landmark_mean_mm']:.2f} mm in {sec['total']:.2f} s")
+    try:
+        stages, _, _, sec0 = run_pipeline_once(setup, truth, views, displays, seed, DEFAULT_DETECTION_SD_MM)
+        last, rows = stages["final"], []
+        first = landmark_stats(_errors(last, truth))
+        for k in range(args.updates):
+            data = moved_variant_data(seed, k + 1, with_xray=with_xray)
+            displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if with_xray else None
+            new, results, reg, sec = update_once(setup, last, data, displays, seed + k + 1)
+            new_truth = {lv: data.models[lv] for lv in last}
+            rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
+                         "after": landmark_stats(_errors(new, new_truth)), "seconds": sec,
+                         "statuses": {lv: r.status.name for lv, r in results.items()}, "corrected": reg.corrected})
+            last = new
+            print(f"update {k + 1}: landmarks {rows[-1]['before']['landmark_mean_mm']:.2f} (last result on the new "
+                  f"pair) -> {rows[-1]['after']['landmark_mean_mm']:.2f} mm in {sec['total']:.2f} s")
+    finally:
+        setup.registrar.close()
     doc = {"seed": args.seed, "variant_seed": seed, "first_pipeline": {"landmarks": first, "seconds": sec0},
            "landmark_mean_mm": float(np.mean([r["after"]["landmark_mean_mm"] for r in rows])),
            "seconds_per_update": float(np.mean([r["seconds"]["total"] for r in rows])), "updates": rows,

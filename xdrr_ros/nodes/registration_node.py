@@ -12,7 +12,8 @@ older waiting one is superseded and counted). Warm start: the newest of the node
 LOW_CONFIDENCE, at most ``warm_start_max_age`` s older than the new pair) and the latest regularised spine
 (``xdrr/spine``, at most ``spine_max_age`` s older; ``follow_spine``; :mod:`.spine_estimate`; of the same pair,
 the spine) is the start of the next registration, with the intraoperative update's smaller search
-(``warm_start_search``), as ``xdrr evaluate update`` starts from the last pipeline result.
+(``warm_start_search``) at its last fitted shape (``spine.update.warm_search``, held fixed), as
+``xdrr evaluate update`` starts from the last pipeline result.
 
 Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one per vertebra with a valid
 patch pair, cranial -> caudal), ``xdrr/vertebra_poses`` (``geometry_msgs/PoseArray``: the usable fits only,
@@ -93,8 +94,8 @@ def _declare_parameters(node):
     declare(node, "warm_start_max_age", 30.0, "a result older than this (s, by stamp) is not a warm start",
             0.0, 86400.0)
     declare(node, "warm_start_search", "update", "search of a warm-started vertebra: 'update' (the intraoperative "
-            "update's smaller one, xdrr_ros.spine.update.UPDATE_SEARCH: rigid, +-5 mm / +-4 deg, coarse to fine) "
-            "or 'full' (the parameters' own)", choices=CHOICES["warm_start_search"])
+            "update's smaller one, xdrr_ros.spine.update.warm_search: rigid at the last fitted shape, +-5 mm / "
+            "+-4 deg, coarse to fine) or 'full' (the parameters' own)", choices=CHOICES["warm_start_search"])
     declare(node, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
     declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
     declare(node, "max_patch_pixels", 1024 * 1024, "most pixels (width x height) of a DRR patch; a larger one "
@@ -255,39 +256,46 @@ class RegistrationNode(ManagedNode):
                 "arrays_received": self._gaps.received}
 
     # --- work (job thread) ----------------------------------------------------------------------------------
-    def _start_pose(self, label, stamp):
-        """(start pose, where it came from: 'initial', 'registration' or 'spine') of ``label``'s next fit."""
+    def _start_of(self, label, stamp):
+        """(start pose, its shape coefficients, where it came from: 'initial', 'registration' or 'spine') of
+        ``label``'s next fit."""
+        initial = (self.models[label].pose, np.zeros(0), "initial")
         if not self._p("warm_start"):
-            return self.models[label].pose, "initial"
-        starts = []   # (stamp, preference, pose, source): the newest wins, of the same pair the spine
+            return initial
+        starts = []   # (stamp, preference, pose, shape, source): the newest wins, of the same pair the spine
         last = self.last_results.get(label)
         if (last is not None and last[1].status in USABLE
                 and 0.0 <= stamp - last[0] <= float(self._p("warm_start_max_age"))):
-            starts.append((last[0], 0, last[1].pose, "registration"))
+            starts.append((last[0], 0, last[1].pose, last[1].shape_coefficients, "registration"))
         spine = self.spine.for_pair(stamp)
         if label in spine:
-            starts.append((self.spine.stamp, 1, spine[label].pose, "spine"))
-        if not starts:
-            return self.models[label].pose, "initial"
-        best = max(starts, key=lambda s: s[:2])
-        return best[2], best[3]
+            starts.append((self.spine.stamp, 1, spine[label].pose, spine[label].shape_coefficients, "spine"))
+        return max(starts, key=lambda s: s[:2])[2:] if starts else initial
+
+    def _warm_overrides(self, shapes):
+        """{label: RegistrationConfig overrides} of the warm-started vertebrae (``shapes`` {label: their last
+        shape coefficients}): the update's search at the last fitted shape (with shape models: nonrigid mode)."""
+        from ..spine.update import warm_search
+
+        if self._p("warm_start_search") != "update":
+            return {}
+        with_shape = self._shape_modes() > 0
+        return {lb: warm_search(u if with_shape else ()) for lb, u in shapes.items()}
 
     def _register(self, header, pairs):
         t0 = time.perf_counter()
         stamp = stamp_to_seconds(header.stamp)
-        jobs, sources = {}, {}
+        jobs, sources, shapes = {}, {}, {}
         for label, patches in pairs.items():
-            pose, source = self._start_pose(label, stamp)
-            sources[label] = source
+            pose, shape, sources[label] = self._start_of(label, stamp)
+            if sources[label] != "initial":
+                shapes[label] = shape
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
-        warm = [lb for lb, source in sources.items() if source != "initial"]
+        warm = list(shapes)
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
-        from ..spine.update import UPDATE_SEARCH
-
-        small = {lb: UPDATE_SEARCH for lb in warm} if self._p("warm_start_search") == "update" else {}
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
-        results = self._frames.register_frame(jobs, small, **overrides)
+        results = self._frames.register_frame(jobs, self._warm_overrides(shapes), **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)

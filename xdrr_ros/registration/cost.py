@@ -23,16 +23,23 @@ class Parametrisation:
     """Layout of the optimised vector dv: [tx, ty, tz (mm), rx, ry, rz (deg)] (+ [s]) (+ [u_1..u_k] (SD)).
 
     ``mode``: 'rigid' (6), 'scale' (7: + uniform scale s, stored as s itself, 1 = unchanged),
-    'nonrigid' (7 + k: scale and the first k shape coefficients)."""
+    'nonrigid' (7 + k: scale and the first k shape coefficients). ``n_modes``: the shape modes of the
+    rendered object; ``fixed_shape``: a rigid or scale fit's shape, held fixed (coefficients in SD, the
+    missing trailing ones 0; empty: the object as added, no coefficients rendered)."""
 
     mode: str = "rigid"
     n_modes: int = 0
+    fixed_shape: tuple = ()
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.mode == "nonrigid" and self.n_modes <= 0:
             raise ValueError("non-rigid registration needs a shape model with at least one mode")
+        if self.fixed_shape and self.mode == "nonrigid":
+            raise ValueError("a non-rigid fit optimises the shape: it takes no fixed_shape")
+        if len(self.fixed_shape) > self.n_modes:
+            raise ValueError(f"fixed_shape has {len(self.fixed_shape)} coefficients, the object {self.n_modes} modes")
 
     @property
     def has_scale(self):
@@ -74,10 +81,16 @@ class Parametrisation:
         return np.asarray(initial_pose, dtype=float)[None] @ local
 
     def shape_coefficients(self, dv):
-        """dv (N, d) -> shape coefficients (N, k) or None for rigid / scale."""
-        if not self.k:
+        """dv (N, d) -> shape coefficients (N, n_modes): optimised (non-rigid) or the fixed shape; None for
+        rigid / scale without a fixed shape."""
+        dv = np.atleast_2d(dv)
+        if self.k:
+            return dv[:, 7:7 + self.k]
+        if not self.fixed_shape:
             return None
-        return np.atleast_2d(dv)[:, 7:7 + self.k]
+        u = np.zeros(self.n_modes)
+        u[:len(self.fixed_shape)] = self.fixed_shape
+        return np.repeat(u[None], len(dv), axis=0)
 
 
 class RegistrationCost:

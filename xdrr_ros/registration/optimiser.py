@@ -68,6 +68,9 @@ class RegistrationConfig:
     restarts: int = 2                   # extra runs only while confidence < low_confidence
     restart_sigma: float = 1.0          # initial step sizes of a restart, relative
     restart_from: str = "initial"       # 'initial' (independent restart, new seed) | 'best'
+    # rigid / scale with a shape model: the shape held fixed at these coefficients (SD; e.g. a warm start's
+    # last fitted shape, spine.update.warm_search); empty: the model's mesh as added
+    fixed_shape: tuple = ()
     seed: int = 0
     low_confidence: float = 0.9
     failed_confidence: float = 0.3
@@ -239,11 +242,10 @@ def _check_inputs(views, targets):
     return None
 
 
-def _unprojected_view(renderer, name, views, pose, n_modes):
-    """Index of a view the model does not project into at ``pose``, else None."""
+def _unprojected_view(renderer, name, views, pose, param):
+    """Index of a view the model (at the start of ``param``) does not project into at ``pose``, else None."""
     renderer.set_views(views)
-    coeffs = np.zeros((1, n_modes)) if n_modes else None
-    images = renderer.render(name, pose[None], coeffs)[0]
+    images = renderer.render(name, pose[None], param.shape_coefficients(param.identity()))[0]
     return next((i for i, img in enumerate(images) if not np.any(np.abs(img) > 1e-6)), None)
 
 
@@ -258,7 +260,7 @@ class _Search:
 
     @classmethod
     def of(cls, cfg, n_modes):
-        param = Parametrisation(cfg.mode, n_modes)
+        param = Parametrisation(cfg.mode, n_modes, tuple(float(c) for c in cfg.fixed_shape))
         return cls(param,
                    param.per_kind(cfg.translation_range_mm + cfg.margin_mm, cfg.rotation_range_deg + cfg.margin_deg,
                                   cfg.scale_bound, cfg.shape_bound_sd),
@@ -381,6 +383,22 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
         stages=acc.stages)
 
 
+def _shape_problem(cfg, shape_model):
+    """None, or why the fit's shape (non-rigid, or ``cfg.fixed_shape``) cannot be had with ``shape_model``."""
+    if cfg.mode == "nonrigid" and shape_model is None:
+        return "non-rigid registration needs a shape model"
+    u = np.asarray(cfg.fixed_shape, dtype=float).reshape(-1)
+    if not len(u) or cfg.mode == "nonrigid":   # nonrigid + fixed_shape: a wrong configuration (raises)
+        return None
+    if shape_model is None:
+        return "a fixed shape needs a shape model"
+    if not np.all(np.isfinite(u)):
+        return "the fixed shape has non-finite coefficients"
+    if len(u) > shape_model.n_modes:
+        return f"a fixed shape of {len(u)} coefficients does not fit the shape model ({shape_model.n_modes} modes)"
+    return None
+
+
 def register(renderer, name, views, targets, initial_pose, config=None, *, weights=None, shape_model=None,
              landmarks_local=None):
     """Register object ``name`` (already added to ``renderer``; with its shape modes for non-rigid) onto
@@ -389,13 +407,14 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     ``initial_pose`` (4, 4) local -> world mm; the fit is ``initial_pose @ pose_vector_to_matrix(dv)``.
     ``config``: :class:`RegistrationConfig`. ``weights`` (V, H, W): optional weight map for the metric.
     ``shape_model``: the :class:`~xdrr_ros.anatomy.shape_model.ShapeModel` whose modes the renderer object
-    carries (needed for 'nonrigid'; its first ``n_modes`` are optimised, fitted landmarks follow the shape).
+    carries (needed for 'nonrigid', whose ``n_modes`` are all optimised, and for a ``fixed_shape``; fitted
+    landmarks follow the shape).
     ``landmarks_local`` (4, 3): landmarks of a rigid model (ignored when ``shape_model`` is given).
     The renderer's views are restored to ``views`` on return. Returns a :class:`RegistrationResult`.
 
-    Errors: unusable input (targets, a model outside the views, a non-rigid call without a shape model,
-    geometry behind the source) gives a FAILED result with the reason; a wrong configuration or an unknown
-    object name raises.
+    Errors: unusable input (targets, a model outside the views, a non-rigid call or a fixed shape without a
+    shape model that takes it, geometry behind the source) gives a FAILED result with the reason; a wrong
+    configuration (e.g. a fixed shape in a non-rigid fit) or an unknown object name raises.
     """
     cfg = config or RegistrationConfig()
     t_start = time.perf_counter()
@@ -404,15 +423,14 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     views = list(views)
     targets = targets[None] if targets.ndim == 2 else targets
     problem = _check_inputs(views, targets)
-    if cfg.mode == "nonrigid" and shape_model is None:
-        problem = "non-rigid registration needs a shape model"
+    problem = problem or _shape_problem(cfg, shape_model)
     if problem:
         return RegistrationResult.failed(initial_pose, problem)
-    search = _Search.of(cfg, shape_model.n_modes if cfg.mode == "nonrigid" else 0)
+    search = _Search.of(cfg, 0 if shape_model is None else shape_model.n_modes)
     if cfg.max_evaluations is None:
         cfg = replace(cfg, max_evaluations=250 * search.param.size)
     try:
-        missing = _unprojected_view(renderer, name, views, initial_pose, search.param.k)
+        missing = _unprojected_view(renderer, name, views, initial_pose, search.param)
         if missing is not None:
             return RegistrationResult.failed(initial_pose, f"the model does not project into view {missing}")
         plans = _stage_plans(cfg, name, set(renderer.object_names), search)

@@ -58,7 +58,8 @@ class VertebraRegistrar:
 
     def register(self, label, views, targets, initial_pose, weights=None, **overrides):
         """Register ``label`` onto ``targets`` (V, H, W) seen through the patch ``views``; ``overrides`` replace
-        :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``).
+        :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``, or a
+        rigid fit at a ``fixed_shape`` of the level's shape model).
         A level without a model is SKIPPED; otherwise :func:`register` decides (FAILED on unusable input,
         e.g. non-rigid without a shape model)."""
         if label not in self._models:
@@ -66,4 +67,5 @@ class VertebraRegistrar:
         landmarks, shape_model = self._models[label]
         cfg = replace(self.config, **overrides)
         return register(self._renderer, label, views, targets, initial_pose, cfg, weights=weights,
-                        shape_model=shape_model if cfg.mode == "nonrigid" else None, landmarks_local=landmarks)
+                        shape_model=shape_model if cfg.mode == "nonrigid" or cfg.fixed_shape else None,
+                        landmarks_local=landmarks)

@@ -1,7 +1,8 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Fast update of a reconstructed spine on a new biplanar pair (the patient or the C-arm moved a little):
-every vertebra re-registered warm-started from the last result, rigidly, with a smaller search, then
-regularised. The call a registration node makes when it holds a recent result.
+every vertebra re-registered warm-started from the last result, rigidly at its last fitted shape, with a
+smaller search (:func:`warm_search`), then regularised. The registration node warm-starts with the same
+:func:`warm_search` when it holds a recent result.
 
 The last result is not thrown away: between two pairs the spine moves mostly as a whole. The regularisation
 gets, beside the new registrations, the last result moved by the spine's global motion (:func:`global_motion`:
@@ -9,13 +10,12 @@ a robust weighted rigid fit of the last landmarks onto the re-registered ones, o
 prediction of every vertebra with SD :data:`MOTION_PRIOR_SD_MM`; a confident registration outweighs it, a
 poor one is held near it.
 
-    registrar = SpineRegistrar(update_config(cfg), warm_models(last, shape_models), workers)  # on a result
-    models, results, reg, seconds = update_spine(stats, registrar, last, targets)              # per new pair
+    registrar = SpineRegistrar(cfg, {lv: (mesh, landmarks, shape_model)}, workers)    # once (the pipeline's)
+    models, results, reg, seconds = update_spine(stats, registrar, last, targets)      # per new pair
 """
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -76,30 +76,23 @@ def regularise_update(stats, last, models, weights, motion_prior_sd_mm=MOTION_PR
     return regularise(stats, models, weights, predicted=predicted, sigma_predicted_mm=motion_prior_sd_mm)
 
 
-def update_config(config):
-    """The registration config of an update: ``config`` with :data:`UPDATE_SEARCH`."""
-    return replace(config, **UPDATE_SEARCH)
-
-
-def warm_models(last, shape_models):
-    """{label: (mesh, landmarks_local, None)}: each level's last fitted shape as a fixed model (the shape
-    model at the last coefficients), for a rigid registrar."""
-    out = {}
-    for lv, m in last.items():
-        sm = shape_models[lv]
-        u = m.shape_coefficients if len(m.shape_coefficients) else None
-        out[lv] = (sm.mesh(u), sm.landmarks(u), None)
-    return out
+def warm_search(shape_coefficients=()):
+    """:class:`~xdrr_ros.registration.RegistrationConfig` overrides of a warm-started vertebra:
+    :data:`UPDATE_SEARCH`, at the last fit's ``shape_coefficients`` held fixed (empty: the model as added)."""
+    return {**UPDATE_SEARCH, "fixed_shape": tuple(float(c) for c in np.ravel(shape_coefficients))}
 
 
 def update_spine(stats, registrar, last, targets, seed=0, motion_prior_sd_mm=MOTION_PRIOR_SD_MM):
     """Re-register every vertebra of ``last`` {label: VertebraModel} on ``targets`` {label: (patch views,
-    images (V, H, W))} from its last pose with ``registrar`` (holding :func:`warm_models`), then regularise
+    images (V, H, W))} from its last pose and shape (:func:`warm_search`) with ``registrar`` (a
+    :class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar` holding the levels' models, with the shape
+    models their coefficients refer to), then regularise
     with the last result moved by the :func:`global_motion` as a prediction (SD ``motion_prior_sd_mm``; None:
     without it) -> (models, results, Regularisation, seconds per stage)."""
     sec, t = {}, time.perf_counter()
-    results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in last if lv in
-                                      targets], seed=seed)
+    labels = [lv for lv in last if lv in targets]
+    results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in labels],
+                                     {lv: warm_search(last[lv].shape_coefficients) for lv in labels}, seed=seed)
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
