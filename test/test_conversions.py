@@ -368,3 +368,23 @@ def test_marker_meshes_decimate_once_per_level_mesh_and_face_count():
 
     assert moved is not small and np.allclose(centre(moved), centre(small) + 1.0, atol=0.5)   # of the new mesh
     assert cache.get("T8", other, 100) is not moved and cache.get("L1", other, 100) is not moved
+
+
+def test_marker_meshes_follow_a_fitted_shape_without_decimating_again():
+    """With the level's shape model, the marker of a fitted shape lies on that shape's mesh (the mean shape's
+    marker is off it by the shape's effect), and other coefficients reuse the same decimation."""
+    from scipy.spatial import cKDTree
+
+    from xdrr_ros.anatomy.shape_model import build_shape_model
+    from xdrr_ros.evaluation.synthetic import synthetic_vertebra
+    from xdrr_ros.nodes.result_conversions import MarkerMeshes
+
+    m = synthetic_vertebra()
+    sm = build_shape_model("T8", m.mesh, m.landmarks_local, n_samples=200, seed=0).truncated(3)
+    u = np.array([2.0, -1.5, 1.0])
+    cache = MarkerMeshes()
+    mean, shaped = cache.get("T8", m.mesh, 300, sm), cache.get("T8", m.mesh, 300, sm, u)
+    on_shape = cKDTree(sm.outer(u))
+    assert on_shape.query(shaped.outer)[0].mean() < 0.3 * on_shape.query(mean.outer)[0].mean()
+    assert shaped.faces is mean.faces and cache.get("T8", m.mesh, 300, sm, u / 2).faces is mean.faces
+    assert cache.get("T8", m.mesh, 300, sm, np.zeros(3)) is mean

@@ -328,6 +328,15 @@ def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
         np.testing.assert_allclose(got, node.last_results[r.label][1].landmarks_world, atol=1e-6)
         shape_effect_mm.append(np.abs(got - mean_shape).max())
     assert max(shape_effect_mm) > 1e-3      # the fitted shapes moved the landmarks
+    # the markers show the fitted shapes (the level's marker mesh at the fit's coefficients), not the mean's
+    assert spin_until(ex, lambda: probe.markers, 10.0)
+    for mk in probe.markers[-1].markers[1:]:
+        got = np.array([[p.x, p.y, p.z] for p in mk.points]) * 1000.0
+        args = (mk.text, node._frames.mesh(mk.text), 300, node._frames.shape_model(mk.text))
+        shaped = node._marker_meshes.get(*args, node.last_results[mk.text][1].shape_coefficients)
+        mean = node._marker_meshes.get(*args)
+        np.testing.assert_allclose(got, shaped.outer[shaped.faces.reshape(-1)], atol=1e-6)
+        assert np.abs(got - mean.outer[mean.faces.reshape(-1)]).max() > 1e-3
     # a warm start: the update's rigid search at the last fitted shape, held fixed (spine.update.warm_search)
     first = {lv: node.last_results[lv][1] for lv in LEVELS}
     node.set_parameters([Parameter("warm_start", value=True)])

@@ -24,7 +24,7 @@ class FrameRegistrar:
     def __init__(self, config, workers: int = 1):
         self.config, self.workers = config, max(1, int(workers))
         self._models = {}       # label -> (mesh, landmarks_local)
-        self._registrar, self._stale, self._shape_modes = None, True, 0
+        self._registrar, self._stale, self._shape_modes, self._shape_models = None, True, 0, {}
         self._lock = threading.Lock()
 
     def set_shape_modes(self, n):
@@ -52,6 +52,10 @@ class FrameRegistrar:
         """The TwoLayerMesh of a model."""
         return self._models[label][0]
 
+    def shape_model(self, label):
+        """The ShapeModel the registrar holds for a level (None: none, or not prepared)."""
+        return self._shape_models.get(label)
+
     def prepare(self):
         """Make the registrar over the current models now (renderer objects, coarse meshes, worker processes),
         so the first frame does not pay for it (call from the thread that will register)."""
@@ -64,6 +68,7 @@ class FrameRegistrar:
             n = self._shape_modes
             models = {k: (mesh, landmarks, build_shape_model(k, mesh, landmarks, seed=0, max_modes=n) if n else None)
                       for k, (mesh, landmarks) in self._models.items()}
+            self._shape_models = {k: m[2] for k, m in models.items() if m[2] is not None}
             self._stale = False
         if self._registrar is not None:
             self._registrar.close()

@@ -19,7 +19,7 @@ Publishes (RELIABLE): ``xdrr/registrations`` (``VertebraRegistrationArray``, one
 patch pair, cranial -> caudal), ``xdrr/vertebra_poses`` (``geometry_msgs/PoseArray``: the usable fits only,
 cranial -> caudal, local vertebra frame -> ``frame_id`` (default ``xray_world``), metres + quaternions; the
 labels are in the registrations and the TF child frames), ``xdrr/vertebra_markers``
-(``visualization_msgs/MarkerArray``: each vertebra's outer mesh decimated to ``marker_faces`` as a
+(``visualization_msgs/MarkerArray``: each vertebra's outer mesh, at its fitted shape, decimated to ``marker_faces`` as a
 TRIANGLE_LIST, green OK / amber LOW_CONFIDENCE / red FAILED / grey SKIPPED) and ``/tf`` (``tf2_msgs/TFMessage``:
 ``frame_id`` -> ``<tf_prefix><label>`` for the usable fits; only when tf2_msgs is installed).
 ``/diagnostics`` stages: ``lifecycle``, ``input`` (an ERROR per rejected input naming it), ``registration``
@@ -334,8 +334,9 @@ class RegistrationNode(ManagedNode):
 
         faces = int(self._p("marker_faces"))
         markers = []
-        for k, r in results.items():
-            small = self._marker_meshes.get(k, self._frames.mesh(k), faces)
+        for k, r in results.items():   # the fitted shape (non-rigid fits, warm starts at a fitted shape)
+            small = self._marker_meshes.get(k, self._frames.mesh(k), faces, self._frames.shape_model(k),
+                                            r.shape_coefficients)
             markers.append(rc.mesh_marker(k, level_index(k), r.pose, small.outer, small.faces, int(r.status), header))
         return rc.markers_to_array(markers, header)
 

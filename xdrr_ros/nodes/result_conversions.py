@@ -17,6 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from xdrr_msgs.msg import VertebraRegistration, VertebraRegistrationArray
 
 from ..anatomy.labels import sort_cranial_to_caudal
+from ..anatomy.vertebra import TwoLayerMesh
 from ..geometry.pose import apply_transform, split_scale
 from ..geometry.units import mm_to_m
 from .conversions import _copy_header, _vertebra_msg, make_header, pose_to_msg
@@ -103,21 +104,30 @@ def mesh_marker(label, index, pose_mm, vertices_mm, faces, status, header, names
 
 
 class MarkerMeshes:
-    """Each level's mesh decimated to a marker's face count, made once and kept while the level's mesh and the
-    face count stay the same (decimating 14 vertebrae took 0.16 s per frame, ``xdrr bench markers``)."""
+    """Each level's mesh decimated to a marker's face count, made once and kept while the level's mesh, its
+    shape model and the face count stay the same (decimating 14 vertebrae took 0.16 s per frame, ``xdrr bench
+    markers``); with the shape model's modes carried onto it, a fitted shape costs one sum per frame."""
 
     def __init__(self):
-        self._latest = {}   # label -> (mesh, faces, decimated mesh); holding the mesh keeps its identity unique
+        # label -> (mesh, shape model, faces, decimated mesh, its modes); holding them keeps their identity unique
+        self._latest = {}
 
-    def get(self, label, mesh, faces):
-        """The TwoLayerMesh of ``mesh`` decimated to about ``faces`` faces."""
+    def get(self, label, mesh, faces, shape_model=None, coefficients=()):
+        """The TwoLayerMesh of ``mesh`` decimated to about ``faces`` faces, at ``coefficients`` of
+        ``shape_model`` (a model of ``mesh``; empty coefficients: as decimated)."""
         from ..registration.multires import decimate_two_layer
 
         held = self._latest.get(label)
-        if held is None or held[0] is not mesh or held[1] != int(faces):
-            held = (mesh, int(faces), decimate_two_layer(mesh, int(faces))[0])
+        if held is None or held[0] is not mesh or held[1] is not shape_model or held[2] != int(faces):
+            modes = None if shape_model is None else shape_model.modes
+            held = (mesh, shape_model, int(faces), *decimate_two_layer(mesh, int(faces), modes))
             self._latest[label] = held
-        return held[2]
+        small, modes = held[3], held[4]
+        u = np.asarray(coefficients, float).reshape(-1)
+        if modes is None or not len(u) or not np.any(u):
+            return small
+        d = np.tensordot(u, modes[:len(u)], axes=1)                     # (2, N', 3)
+        return TwoLayerMesh(small.outer + d[0], small.inner + d[1], small.faces, small.thickness)
 
 
 def markers_to_array(markers, header=None, namespace="vertebrae") -> MarkerArray:
