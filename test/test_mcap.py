@@ -190,6 +190,9 @@ def test_replay_timing_qos_and_clock(rclpy_context, timed_bag, rate, offset, exp
     gaps = np.diff([t for t, _ in arrivals])
     assert abs(np.median(gaps) - 0.1 / rate) < 0.3 * 0.1 / rate, gaps
     assert clocks and 5.0 <= min(clocks) and max(clocks) <= 5.9 + 1e-6
+    # the replay's publication times (log time -> steady time), each before the message's arrival
+    sent = [replay.sent_at[("/replay/poses", 5_000_000_000 + i * 100_000_000)] for i in range(10 - expected, 10)]
+    assert all(s <= t for s, (t, _) in zip(sent, arrivals)) and abs(np.median(np.diff(sent)) - 0.1 / rate) < 0.03
 
 
 def test_bundled_bag_replayed_and_rerecorded_across_processes(tmp_path):

@@ -143,13 +143,17 @@ def test_session_command_on_a_small_bag(tmp_path, tiny_weights, capsys):  # noqa
     assert rc == 0, out
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["pairs_registered"] == 1 and [r["level"] for r in summary["pairs"][0]["rows"]] == list(LEVELS)
-    assert summary["latency"][0]["latency_s"] > 0 and "node overhead" in out
+    lat = summary["latency"][0]
+    assert lat["latency_s"] > 0 and "node overhead" in out
+    # from the replay's publication of the pair: the core stages fit inside the latency
+    assert lat["overhead_s"] >= 0.0 and lat["latency_s"] >= lat["translation_s"] + lat["registration_s"], lat
     assert sorted(summary["pictures"]) == ["overlay_fitted.png", "overlay_initial.png"]
     from test_mcap import read_with_rosbags
 
     topics = {t for t, *_ in read_with_rosbags(tmp_path / "run" / "bag")}
     assert {"/xray/pa/image", "/xdrr/drr_patches", "/xdrr/registrations", "/xdrr/vertebra_poses",
             "/xdrr/vertebra_markers", "/xdrr/initial_models"} <= topics
+    assert "/clock" not in topics          # no /clock without --clock (the nodes go by the stamps)
 
 
 def test_session_as_separate_processes(tmp_path, tiny_weights, capsys):  # noqa: F811
@@ -188,6 +192,28 @@ def test_session_monitor_takes_each_pairs_own_ground_truth(rclpy_context):
         for stamp, shift in ((10.0, 0.0), (11.0, 0.0), (12.0, 3.0), (30.0, 3.0)):
             np.testing.assert_allclose(monitor.truth_landmarks_mm(stamp)[lv],
                                        truth[lv].landmarks_world() + shift, atol=1e-6)
+    finally:
+        monitor.destroy_node()
+
+
+def test_session_latency_runs_from_the_replays_publication_of_the_pair(rclpy_context):
+    """Latency = the registrations' arrival - the replay's publication of the pair's last image when the
+    replay's times are given (the monitor may hear a large image late), else - the monitor's own arrival."""
+    from xdrr_msgs.msg import VertebraRegistrationArray
+
+    from xdrr_ros.nodes.session_monitor import SessionMonitor
+
+    monitor = SessionMonitor(context=rclpy_context)
+    try:
+        monitor.results[10.0] = (105.0, VertebraRegistrationArray())
+        monitor.image_arrivals[10.0] = {"pa": 103.0, "lat": 104.0}
+        monitor.stage_s.update({("translation_s", 10.0): 0.5, ("frame_s", 10.0): 2.0})
+        sent = {("/xray/pa/image", 10_000_000_000): 101.0, ("/xray/lat/image", 10_000_000_000): 101.5,
+                ("/xray/pa/image", 11_000_000_000): 110.0}
+        (row,) = monitor.latencies(sent)
+        assert row["latency_s"] == pytest.approx(3.5) and row["overhead_s"] == pytest.approx(1.0)
+        assert monitor.latencies()[0]["latency_s"] == pytest.approx(1.0)
+        assert monitor.latencies({("/xray/pa/image", 10_000_000_000): 101.0})[0]["latency_s"] == pytest.approx(1.0)
     finally:
         monitor.destroy_node()
 

@@ -47,6 +47,9 @@ def _channel_qos(channel):
                              durability=DurabilityPolicy.VOLATILE)
 
 
+SENT_KEPT = 1000   # publication times kept (for latencies measured in-process, e.g. xdrr session)
+
+
 class McapReplay(Node):
     """Publishes a bag's messages with their recorded QoS and timing, and /clock."""
 
@@ -65,6 +68,7 @@ class McapReplay(Node):
         self.path = bag_file(self.get_parameter("bag").value)
         self._check_file()
         self.published = 0
+        self.sent_at = {}   # (topic, log time ns) -> steady time of its publication, the latest SENT_KEPT
         self.finished = threading.Event()
         self._stop = threading.Event()
         self._bag_time = None
@@ -151,6 +155,9 @@ class McapReplay(Node):
                 self._publish_clock()
                 self._pubs[channel.id].publish(message.data)
                 self.published += 1
+                self.sent_at[(channel.topic, message.log_time)] = time.monotonic()
+                if len(self.sent_at) > SENT_KEPT:
+                    del self.sent_at[next(iter(self.sent_at))]
 
     def _wait_for_acks(self, seconds):
         """Let reliable subscribers acknowledge everything (a large image is many fragments) before the

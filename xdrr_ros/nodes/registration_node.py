@@ -299,14 +299,15 @@ class RegistrationNode(ManagedNode):
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)
-        self._publish(out_header, results)
-        total = time.perf_counter() - t0
+        markers_s = self._publish(out_header, results)
+        total = time.perf_counter() - t0 - markers_s     # to the results' publication
         self.frames_done += 1
         worst = max((int(r.status) for r in results.values()), default=0)
         level = diag.OK if worst == 0 else (diag.WARN if worst == 1 else diag.ERROR)
         values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
                   for k, r in results.items()}
-        values.update({"frame_s": f"{total:.3f}", "stamp": f"{stamp:.3f}", "warm_started": " ".join(warm),
+        values.update({"frame_s": f"{total:.3f}", "markers_s": f"{markers_s:.3f}", "stamp": f"{stamp:.3f}",
+                       "warm_started": " ".join(warm),
                        **{f"started_from_{k}": " ".join(lb for lb in sources if sources[lb] == k)
                           for k in set(sources.values())},
                        "frames": self.frames_done})
@@ -314,8 +315,9 @@ class RegistrationNode(ManagedNode):
                              stage="registration")
 
     def _publish(self, header, results):
+        """Publish the results, then the markers -> seconds spent on the markers."""
         if lifecycle_state(self) != "active":
-            return
+            return 0.0
         regs = {k: rc.registration_to_msg(k, r, self._frames.landmarks(k), header, VIEWS) for k, r in results.items()}
         usable = {k: r.pose for k, r in results.items() if int(r.status) in USABLE}
         msgs = {"registrations": rc.registrations_to_array_msg(regs, header),
@@ -324,10 +326,12 @@ class RegistrationNode(ManagedNode):
             msgs["tf"] = rc.poses_to_tf_message(usable, header, self._p("tf_prefix"))
         for key, m in msgs.items():
             self._pubs[key].publish(m)
+        t = time.perf_counter()
         if int(self._p("marker_faces")) > 0:   # after the results: 14 markers take ~0.2 s to build
             msgs["markers"] = self._markers(header, results)
             self._pubs["markers"].publish(msgs["markers"])
         self.last_output = msgs
+        return time.perf_counter() - t
 
     def _markers(self, header, results):
         from ..anatomy.labels import level_index

@@ -1,16 +1,17 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """``xdrr session``: the main job through the ROS nodes, composed in ONE process (one executor).
 
-Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay`` into ``translator_node`` and
-``registration_node``, records every topic (inputs and results) with ``mcap_recorder`` to ``<out>/bag``
-(default ``runs/<UTC timestamp>/``), and, from what a :class:`SessionMonitor` heard, prints for each X-ray
-pair a per-vertebra table (landmark RMS against the recorded ground truth of that exposure, status,
-confidence, seconds), the latency from a pair's arrival to its registrations' publication with the core stage
+Replays a recorded session (default ``bags/phantom_seed7``) with ``mcap_replay`` into ``translator_node``,
+``registration_node`` and ``spine_model_node`` (no ``/clock`` unless ``--clock``), records every topic (inputs
+and results) with ``mcap_recorder`` to ``<out>/bag`` (default ``runs/<UTC timestamp>/``), and, from what a
+:class:`SessionMonitor` heard, prints for each X-ray pair a per-vertebra table (landmark RMS against the
+recorded ground truth of that exposure, status, confidence, seconds), the latency from the replay's
+publication of a pair to its registrations' arrival with the core stage
 times and the nodes' overhead, and writes the initial / fitted silhouettes on both views (``overlay_*.png``)
 and ``summary.json``. The registration is the pipeline's (``mode: nonrigid``: the levels' mean shapes with
 their shape modes, as ``xdrr evaluate pipeline``). ``--processes`` runs the two nodes as separate processes
-instead. When the spine model core (issue 10, ``xdrr_ros.spine``) is installed, ``spine_model_node`` joins
-(in-process) and its clinical measures, landmark RMS (the regularised vertebrae) and latency are printed too.
+instead (the spine node stays in-process); its clinical measures, landmark RMS (the regularised vertebrae) and
+latency are printed too.
 """
 from __future__ import annotations
 
@@ -37,6 +38,10 @@ def add_arguments(parser):
                         help="give up after this many seconds")
     parser.add_argument("--processes", action="store_true",
                         help="run translator_node and registration_node as separate processes")
+    # off by default, as `ros2 bag play` without --clock: the nodes go by the messages' stamps, and the replay's
+    # 20 Hz /clock kept this process at 16 % of a core between pairs against 5 % without it (2026-12-22)
+    parser.add_argument("--clock", action="store_true",
+                        help="publish the bag time on /clock while replaying (for use_sim_time consumers)")
 
 
 def _pairs_in(bag):
@@ -57,6 +62,7 @@ def _make_nodes(args, out):
     from .mcap_replay import McapReplay
     from .registration_node import RegistrationNode
     from .session_monitor import SessionMonitor
+    from .spine_model_node import SpineModelNode
     from .translator_node import TranslatorNode
 
     mesh = Parameter("mesh_source", value="phantom_ct")
@@ -67,17 +73,13 @@ def _make_nodes(args, out):
         nodes["translator"] = TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir",
                                                                                   value=args.weights_dir)])
         nodes["registration"] = RegistrationNode(parameter_overrides=[mesh, Parameter("mode", value="nonrigid")])
-    import importlib.util
-
     if args.processes:  # the replay starts once both child nodes are configured (their publishers exist)
         _wait_for_publishers(nodes["monitor"], ("/xdrr/drr_patches", "/xdrr/registrations"), args.timeout)
-    if importlib.util.find_spec("xdrr_ros.spine") is not None:  # the spine model core (issue 10) is installed
-        from .spine_model_node import SpineModelNode
-
-        nodes["spine"] = SpineModelNode()
+    nodes["spine"] = SpineModelNode()
     nodes["replay"] = McapReplay(parameter_overrides=[Parameter("bag", value=str(args.bag)),
                                                       Parameter("rate", value=float(args.rate)),
-                                                      Parameter("delay", value=5.0 if args.processes else 2.0)])
+                                                      Parameter("delay", value=5.0 if args.processes else 2.0),
+                                                      Parameter("clock", value=bool(args.clock))])
     return nodes
 
 
@@ -107,7 +109,7 @@ def _spin(nodes, pairs, timeout):
         while time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
             idle = nodes["registration"].idle() if "registration" in nodes else True
-            spines = len(nodes["monitor"].spines) >= pairs if "spine" in nodes else True
+            spines = len(nodes["monitor"].spines) >= pairs
             if nodes["replay"].finished.is_set() and idle and spines and len(nodes["monitor"].results) >= pairs:
                 break
         end = time.monotonic() + 1.0           # let the last results reach the recorder
@@ -201,7 +203,7 @@ def run(args):
         _spin(nodes, pairs, args.timeout)
         stop_nodes(procs)
         monitor = nodes["monitor"]
-        summary = _report(out, monitor, nodes["recorder"], time.perf_counter() - t0)
+        summary = _report(out, monitor, nodes["recorder"], nodes["replay"].sent_at, time.perf_counter() - t0)
         for n in nodes.values():
             n.destroy_node()
     finally:
@@ -210,15 +212,15 @@ def run(args):
     return 0 if summary["pairs_registered"] == pairs else 1
 
 
-def _report(out, monitor, recorder, wall_s):
+def _report(out, monitor, recorder, sent_at, wall_s):
     pairs = []
     for stamp, (_, msg) in sorted(monitor.results.items()):
         rows = _rows(msg, monitor.truth_landmarks_mm(stamp))
         _print_table(stamp, rows)
         pairs.append({"stamp": stamp, "rows": rows})
-    lat = monitor.latencies()
+    lat = monitor.latencies(sent_at)
     for r in lat:
-        print(f"pair {r['stamp']:.3f} s: latency {r['latency_s']:.2f} s from the X-ray pair's arrival to the "
+        print(f"pair {r['stamp']:.3f} s: latency {r['latency_s']:.2f} s from the X-ray pair's publication to the "
               f"registrations (translation {r['translation_s']:.2f} s + registration {r['registration_s']:.2f} s "
               f"core; node overhead and queueing {r['overhead_s']:.3f} s)"
               + (f"; {r['spine_latency_s']:.2f} s to the spine" if "spine_latency_s" in r else ""))

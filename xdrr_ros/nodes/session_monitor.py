@@ -2,7 +2,9 @@
 """The observer of a session (``xdrr session``): a plain node that listens like any consumer would and
 collects what the report needs.
 
-- X-ray arrivals: the time (steady clock) the last of the four messages of each stamp arrived;
+- X-ray arrivals: the time (steady clock) the last image of each stamp arrived here, or, given the replay's
+  publication times (``McapReplay.sent_at``, in-process), when it was published: a monitor sharing an
+  executor with busy nodes takes a 2 MB image late (the overhead came out negative in ``xdrr session``);
 - registrations (``xdrr/registrations``) and spines (``xdrr/spine``), with their arrival times: latency =
   arrival - the pair's arrival, per stamp;
 - ground truth (``xdrr/ground_truth``, latched, optional; one per exposure when the patient moved) for the
@@ -62,20 +64,29 @@ class SessionMonitor(Node):
                 if key in values and "stamp" in values:
                     self.stage_s[(key, round(float(values["stamp"]), 3))] = float(values[key])
 
-    def latencies(self):
-        """[{stamp, latency_s, translation_s, registration_s, overhead_s}] per stamp with a result."""
+    def _pair_sent(self, stamp, sent_at):
+        """Steady time the replay published the last image of the pair stamped ``stamp`` (None: unknown)."""
+        topics = {self.resolve_topic_name(f"xray/{v}/image") for v in ("pa", "lat")}
+        sent = {t: s for (t, log_ns), s in list(sent_at.items()) if t in topics and abs(log_ns / 1e9 - stamp) < 1e-3}
+        return max(sent.values()) if len(sent) == len(topics) else None
+
+    def latencies(self, sent_at=None):
+        """[{stamp, latency_s, translation_s, registration_s, overhead_s}] per stamp with a result; the pair's
+        arrival is its publication when ``sent_at`` ({(topic, log time ns): steady time}) holds it."""
         rows = []
         for stamp, (t_out, _) in sorted(self.results.items()):
             arrived = self.image_arrivals.get(stamp)
-            if not arrived:
+            sent = self._pair_sent(stamp, sent_at or {})
+            if not arrived and sent is None:
                 continue
-            lat = t_out - max(arrived.values())
+            start = sent if sent is not None else max(arrived.values())
+            lat = t_out - start
             tr = self.stage_s.get(("translation_s", round(stamp, 3)), float("nan"))
             rg = self.stage_s.get(("frame_s", round(stamp, 3)), float("nan"))
             row = {"stamp": stamp, "latency_s": lat, "translation_s": tr, "registration_s": rg,
                    "overhead_s": lat - tr - rg}
             if stamp in self.spines:
-                row["spine_latency_s"] = self.spines[stamp][0] - max(arrived.values())
+                row["spine_latency_s"] = self.spines[stamp][0] - start
             rows.append(row)
         return rows
 
