@@ -309,7 +309,7 @@ def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
     """``mode: nonrigid`` (the pipeline's registration, ``xdrr session``): each level gets a shape model of
     ``shape_modes`` modes; the published fitted landmarks are those of the fitted shape (the result's own),
     not the mean shape's at the fitted pose, and still within the accuracy onto ground-truth DRR targets. A
-    warm-started fit holds the start's shape fixed; a start whose shape the models cannot take FAILS."""
+    warm-started fit holds the start's shape fixed, keeping as many coefficients as the models have modes."""
     from xdrr_ros.geometry.pose import apply_transform
     from xdrr_ros.nodes.conversions import msg_to_pose
 
@@ -347,18 +347,27 @@ def test_nonrigid_mode_publishes_the_fitted_shapes_landmarks(system, case):
         np.testing.assert_array_equal(res.shape_coefficients, first[r.label].shape_coefficients)
         np.testing.assert_array_equal(r.fitted.shape_coefficients, first[r.label].shape_coefficients)
         assert len(res.parameters) == 6 and _landmark_rms(r, truth) < ACCURACY_MM, (r.label, r.message)
-    # a spine whose coefficients the shape models cannot take: FAILED, saying so, not a mean-shape fit
+    # a start with more coefficients than the shape models' modes (a spine from before shape_modes was
+    # lowered): the models' modes are kept, the rest dropped
     from xdrr_msgs.msg import SpineReconstruction
 
+    u6 = np.array([0.3, -0.2, 0.1, 0.05, 0.4, -0.4])
     spine = SpineReconstruction(header=make_header("xray_world", 2.0))
     spine.vertebrae = list(vertebrae_to_array_msg(
-        [type(truth[lv])(lv, None, truth[lv].landmarks_local, truth[lv].pose, np.full(6, 0.1)) for lv in LEVELS],
+        [type(truth[lv])(lv, None, truth[lv].landmarks_local, truth[lv].pose, u6) for lv in LEVELS],
         spine.header).vertebrae)
     probe.create_publisher(SpineReconstruction, "xdrr/spine", result_qos()).publish(spine)
     assert spin_until(ex, lambda: node.spine.stamp == 2.0)
     probe.patches_pub.publish(patch_array_msg(gt, 3.0))
     assert spin_until(ex, lambda: len(probe.regs) >= 3, 120.0)
-    assert all(r.status == 2 and "6 coefficients does not fit" in r.message for r in probe.regs[-1].registrations)
+    for r in probe.regs[-1].registrations:
+        assert r.status in (0, 1), r.message
+        np.testing.assert_allclose(r.fitted.shape_coefficients, u6[:4])
+    # switched to rigid (no shape models): the warm starts fit the level's mesh, with no coefficients
+    node.set_parameters([Parameter("mode", value="rigid")])
+    probe.patches_pub.publish(patch_array_msg(gt, 4.0))
+    assert spin_until(ex, lambda: len(probe.regs) >= 4, 120.0)
+    assert all(r.status in (0, 1) and not len(r.fitted.shape_coefficients) for r in probe.regs[-1].registrations)
 
 
 def test_registrar_started_at_configure_is_kept_for_the_models(system, case):

@@ -274,13 +274,18 @@ class RegistrationNode(ManagedNode):
 
     def _warm_overrides(self, shapes):
         """{label: RegistrationConfig overrides} of the warm-started vertebrae (``shapes`` {label: their last
-        shape coefficients}): the update's search at the last fitted shape (with shape models: nonrigid mode)."""
+        shape coefficients}): the update's search at the last fitted shape, with the level's shape model
+        (nonrigid mode; call after the registrar is prepared); coefficients beyond its modes are dropped (the
+        PCA's modes come in order: a start from before ``shape_modes`` was lowered keeps its main modes)."""
         from ..spine.update import warm_search
 
         if self._p("warm_start_search") != "update":
             return {}
-        with_shape = self._shape_modes() > 0
-        return {lb: warm_search(u if with_shape else ()) for lb, u in shapes.items()}
+        out = {}
+        for lb, u in shapes.items():
+            model = self._frames.shape_model(lb)
+            out[lb] = warm_search(np.ravel(u)[:model.n_modes] if model is not None else ())
+        return out
 
     def _register(self, header, pairs):
         t0 = time.perf_counter()
@@ -295,6 +300,7 @@ class RegistrationNode(ManagedNode):
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
+        self._frames.prepare()
         results = self._frames.register_frame(jobs, self._warm_overrides(shapes), **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
