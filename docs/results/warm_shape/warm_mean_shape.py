@@ -4,7 +4,7 @@ the registration node's warm starts fit (rigid, mean shape), instead of the last
 the core update fits (throw-away, 2026-12-22; the node's warm starts now fit the last shape too,
 ``spine.update.warm_search``; this script drops its coefficients).
 
-usage: tools/venv_exec.sh python docs/results/warm_shape/warm_mean_shape.py translator|oracle OUT.json
+usage: tools/venv_exec.sh python docs/results/warm_shape/warm_mean_shape.py translator|oracle OUT.json [--validation]
 """
 import argparse
 import sys
@@ -21,7 +21,7 @@ def mean_shape_search(shape_coefficients=()):
 def main():
     spine_update.warm_search = mean_shape_search
     args = argparse.Namespace(seed=1, json=sys.argv[2], modes=10, workers=2, targets=sys.argv[1], weights_dir=None,
-                              updates=2, validation=False)
+                              updates=2, validation="--validation" in sys.argv[3:])
     evaluation_update.run(args)
 
 
