@@ -7,4 +7,5 @@ spine_model_node:
     # labels of the body centres in input order (xdrr/body_centres, and the i-th pick per view)
     levels: ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2"]
     marker_faces: 1500           # faces per vertebra marker; 0 = no markers
+    shape_modes: 10              # markers: modes of each level's shape model (= registration's shape_modes); 0 = mean shapes
     update_max_age: 30.0         # s: a later pair this soon is an update (the last spine moved, not the detections)

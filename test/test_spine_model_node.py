@@ -1,11 +1,9 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """spine_model_node in-process against a stand-in core (and the real core in the last test): 3D centres
 and per-view picks (triangulated through the calibrations) -> initial models; a registration array ->
-SpineReconstruction + poses + markers; bad input -> ERROR; without the core, configure fails with an ERROR
-diagnostic (skipped where the core is installed)."""
+SpineReconstruction + poses + markers (at the fitted shape); bad input -> ERROR; without the core, configure
+fails with an ERROR diagnostic."""
 from __future__ import annotations
-
-import importlib.util
 
 import time
 
@@ -17,6 +15,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo
+from visualization_msgs.msg import MarkerArray
 from xdrr_msgs.msg import SpineReconstruction, VertebraModelArray, VertebraRegistration, VertebraRegistrationArray
 
 from xdrr_ros.nodes.conversions import make_header, projection_to_camera_info, vertebra_to_msg
@@ -70,6 +69,8 @@ class Probe(Node):
         self.models, self.spine = [], []
         self.create_subscription(VertebraModelArray, "xdrr/initial_models", self.models.append, latched_qos())
         self.create_subscription(SpineReconstruction, "xdrr/spine", self.spine.append, result_qos())
+        self.markers = []
+        self.create_subscription(MarkerArray, "xdrr/spine_markers", self.markers.append, result_qos())
         self.centres = self.create_publisher(PoseArray, "xdrr/body_centres", result_qos())
         self.picks = self.create_publisher(PointStamped, "xdrr/body_centres_2d", result_qos())
         self.regs = self.create_publisher(VertebraRegistrationArray, "xdrr/registrations", result_qos())
@@ -195,6 +196,36 @@ def test_registrations_give_the_spine(system, monkeypatch):
     assert spin_until(ex, lambda: node.rejected >= 2)
 
 
+def test_markers_show_the_fitted_shape(system):
+    """A registration whose shape coefficients move one level's surface by millimetres: its marker (decimated
+    at configure) lies on the fitted surface, not on the mean shape; a level at the mean shape keeps it."""
+    from scipy.spatial import cKDTree
+
+    node, probe, ex = system
+    truth, _, _ = small_case()
+    shaped, plain = LEVELS[0], LEVELS[1]
+    model = node._shape_models[shaped]
+    u = np.zeros(model.n_modes + 3)                       # extra coefficients (another model's) are cut off
+    u[:2] = (2.5, -2.0)
+    fitted = {lv: truth[lv] for lv in LEVELS}
+    fitted[shaped] = type(truth[shaped])(shaped, truth[shaped].mesh, truth[shaped].landmarks_local,
+                                         truth[shaped].pose, shape_coefficients=u)
+    probe.regs.publish(_registrations(fitted, 7.0))
+    assert spin_until(ex, lambda: probe.markers)
+    by_label = {m.text: m for m in probe.markers[-1].markers if m.text}
+    assert np.linalg.norm(model.outer(u[:model.n_modes]) - model.outer(), axis=1).max() > 2.0
+
+    def distance(marker, surface):
+        """Median distance (mm) of a marker's points to a surface's vertices."""
+        pts = 1000.0 * np.array([[p.x, p.y, p.z] for p in marker.points])
+        return float(np.median(cKDTree(surface).query(pts)[0]))
+
+    fitted = by_label[shaped]
+    assert distance(fitted, model.outer(u[:model.n_modes])) < 0.5 * distance(fitted, model.outer())
+    assert distance(by_label[plain], truth[plain].mesh.outer) < distance(by_label[plain],
+                                                                         node._shape_models[plain].outer(u[:2]))
+
+
 def test_close_waits_for_the_regularisation_under_way(system):
     """Shutdown (close from another thread) during a regularisation: the callback finishes and publishes,
     nothing raises (before: close emptied the publishers under it, KeyError 'spine')."""
@@ -220,9 +251,11 @@ def test_close_waits_for_the_regularisation_under_way(system):
     assert errors == [None] and node.last_spine.header.stamp.sec == 9 and node.core is None
 
 
-def test_configure_fails_without_the_spine_core(rclpy_context):
-    if importlib.util.find_spec("xdrr_ros.spine") is not None:
-        pytest.skip("the spine model core is installed")
+def test_configure_fails_without_the_spine_core(rclpy_context, monkeypatch):
+    def missing():
+        raise ImportError("No module named 'xdrr_ros.spine'")
+
+    monkeypatch.setattr(SpineModelNode, "core_factory", staticmethod(missing))
     node = SpineModelNode(context=rclpy_context)
     try:
         assert lifecycle_state(node) == "unconfigured"
@@ -234,8 +267,6 @@ def test_configure_fails_without_the_spine_core(rclpy_context):
 def test_real_spine_core_when_installed(rclpy_context):
     """With the spine model core (issue 10) installed: centres -> initial models near them; registrations at
     the truth -> a spine whose vertebrae stay within 1 mm of the truth and finite clinical measures."""
-    if importlib.util.find_spec("xdrr_ros.spine") is None:
-        pytest.skip("the spine model core (xdrr_ros.spine) is not installed")
     from xdrr_ros.phantom.models import ct_vertebra_models
 
     truth = ct_vertebra_models()

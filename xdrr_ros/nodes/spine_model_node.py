@@ -12,7 +12,8 @@ Inputs:
 Outputs (RELIABLE): ``xdrr/initial_models`` (``VertebraModelArray``, transient local), ``xdrr/spine``
 (``SpineReconstruction``: the regularised vertebrae and the clinical measures, radians), ``xdrr/spine_poses``
 (``PoseArray``, cranial -> caudal, ``frame_id``, metres + quaternions) and ``xdrr/spine_markers``
-(``MarkerArray``, green = kept, amber = corrected by the model). ``/diagnostics`` stages ``lifecycle``,
+(``MarkerArray``: each vertebra at its fitted shape, green = kept, amber = corrected by the model).
+``/diagnostics`` stages ``lifecycle``,
 ``input``, ``initialisation``, ``regularisation``.
 
 The core it calls (issue 10, ``xdrr_ros.spine``) is reached through one small interface, :class:`SpineCore`:
@@ -125,13 +126,16 @@ class SpineModelNode(ManagedNode):
         declare(self, "frame_id", DEFAULT_FRAME_ID, "world frame of centres, models and results")
         declare(self, "levels", DEFAULT_LEVELS, "labels of the body centres, cranial -> caudal, in input order")
         declare(self, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
+        declare(self, "shape_modes", 10, "markers: shape modes of each level's shape model (the registration node's "
+                "shape_modes: the models its fitted shape coefficients refer to), built at configure; 0: the levels' "
+                "mean shapes", 0, 50)
         declare(self, "update_max_age", 30.0, "registrations stamped at most this much (s) after the last spine are "
                 "an update: regularised with the last spine moved by the global motion, not the detections",
                 0.0, 86400.0)
         self.core, self.last_spine, self._centres, self._last = None, None, None, None
         self._picks, self._views, self._subs, self._pubs = {v: [] for v in VIEWS}, {}, [], {}
         self._work_lock = threading.Lock()
-        self._library, self._marker_meshes = MeshLibrary("phantom_ct"), rc.MarkerMeshes()
+        self._library, self._marker_meshes, self._shape_models = MeshLibrary("phantom_ct"), rc.MarkerMeshes(), {}
         autostart(self)
 
     def check_parameters(self, new):
@@ -180,16 +184,26 @@ class SpineModelNode(ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _prepare_meshes(self):
-        """Load the levels' meshes and decimate their markers now, not at the first spine (several seconds
-        in a process of its own: the CT's meshes, then the decimation, ``xdrr bench markers``)."""
+        """Load the levels' meshes, build their shape models (as the registration node does, about 1 s for 14
+        levels) and decimate their markers now, not at the first spine (several seconds in a process of its
+        own: the CT's meshes, then the decimation, ``xdrr bench markers``)."""
+        from ..anatomy.shape_model import build_shape_model
+        from ..phantom.models import ct_vertebra_models
+
         self._library.preload()
-        faces = int(self._p("marker_faces"))
-        if faces > 0:
-            for label in self._p("levels"):
-                try:
-                    self._marker_meshes.get(label, self._library.mesh(label), faces)
-                except MeshUnavailableError:   # refused with its reason when its registration comes
-                    continue
+        faces, n = int(self._p("marker_faces")), int(self._p("shape_modes"))
+        if faces <= 0:
+            return
+        ct = ct_vertebra_models() if n else {}
+        for label in self._p("levels"):
+            try:
+                mesh = self._library.mesh(label)
+            except MeshUnavailableError:   # refused with its reason when its registration comes
+                continue
+            if label in ct:
+                self._shape_models[label] = build_shape_model(label, mesh, ct[label].landmarks_local, seed=0,
+                                                              max_modes=n)
+            self._marker_meshes.get(label, mesh, faces, self._shape_models.get(label))
 
     def close(self):
         """Drop the core, publishers and subscriptions (after the regularisation under way, if any)."""
@@ -309,7 +323,9 @@ class SpineModelNode(ManagedNode):
         if faces > 0:
             markers = []
             for k, m in models.items():
-                small = self._marker_meshes.get(k, m.mesh, faces)
+                model = self._shape_models.get(k)   # the fitted shape, as many coefficients as it has modes
+                u = np.ravel(m.shape_coefficients)[:model.n_modes] if model is not None else ()
+                small = self._marker_meshes.get(k, m.mesh, faces, model, u)
                 markers.append(rc.mesh_marker(k, level_index(k), m.pose, small.outer, small.faces,
                                               1 if k in corrected else 0, header, "spine"))
             self._pubs["markers"].publish(rc.markers_to_array(markers, header, "spine"))
