@@ -325,3 +325,30 @@ def _alive(pid):
         return pathlib.Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
     except (OSError, IndexError):
         return False
+
+
+def test_xray_patches_are_the_radiograph_in_the_translators_crops():
+    """The auxiliary targets: a bright spot at a vertebra's projected body centre lands where that vertebra's
+    patch view projects it, bright (bone bright) on a background below the patch mean."""
+    from xdrr_ros.evaluation.pipeline import xray_patches
+    from xdrr_ros.phantom.models import ct_vertebra_models
+    from xdrr_ros.translation.translator import Translator
+
+    ct = ct_vertebra_models()
+    models = {lv: ct[lv] for lv in ("T7", "T8")}
+    centre = models["T8"].pose[:3, 3]
+    views = dict(zip(("pa", "lat"), ap_lat_views(512, 300.0, isocentre=centre)))
+    yy, xx = np.mgrid[0:512, 0:512]
+    displays = {}
+    for n, v in views.items():
+        u, w = v.project(centre)
+        displays[n] = np.exp(-((xx - u) ** 2 + (yy - w) ** 2) / (2 * 3.0 ** 2)).astype(np.float32)
+    translator = Translator()
+    patches = xray_patches(translator, displays, views, models)
+    assert set(patches) == set(models) and patches["T8"].shape == (2, 128, 128)
+    for k, n in enumerate(views):
+        patch = patches["T8"][k]
+        pv = views[n].with_patch_transform(translator.crop_transform(views[n], models["T8"]), 128, 128)
+        rows, cols = np.nonzero(patch >= patch.max() - 1e-6)     # the spot, clipped at the top of the z-score
+        np.testing.assert_allclose((cols.mean(), rows.mean()), pv.project(centre), atol=1.0)
+        assert np.median(patch) < 0 < patch.max()         # bone bright: the spot above the mean, the rest below

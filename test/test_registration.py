@@ -241,3 +241,23 @@ def test_geometry_behind_the_source_fails_cleanly(scene):
     res = register(r, "v", views, target, behind)
     assert res.status == RegistrationStatus.FAILED
     assert r.views == views
+
+
+def test_auxiliary_target_steers_the_fit_by_its_weight(scene):
+    """A second target per view (the X-ray patch's role) at another pose: weight 0 ignores it; a heavy weight
+    pulls the fit onto it; a non-finite auxiliary target fails with its reason."""
+    m, views, r, gt, target = scene
+    other = gt @ pose_vector_to_matrix([3.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    aux = r.render("v", other[None])[0]
+    init = gt @ pose_vector_to_matrix([1.5, 1.0, -1.0, 3.0, -2.0, 2.0])
+    truth, moved = (apply_transform(p, m.landmarks_local) for p in (gt, other))
+    plain = register(r, "v", views, target, init, RegistrationConfig(seed=3), landmarks_local=m.landmarks_local,
+                     auxiliary_targets=aux)
+    assert landmark_rms(plain.landmarks_world, truth) < 0.5
+    pulled = register(r, "v", views, target, init, RegistrationConfig(seed=3, auxiliary_weight=10.0),
+                      landmarks_local=m.landmarks_local, auxiliary_targets=aux)
+    assert landmark_rms(pulled.landmarks_world, moved) < 1.0 < landmark_rms(pulled.landmarks_world, truth)
+    bad = aux.copy()
+    bad[1, 3, 3] = np.inf
+    failed = register(r, "v", views, target, init, RegistrationConfig(auxiliary_weight=1.0), auxiliary_targets=bad)
+    assert failed.status == RegistrationStatus.FAILED and "auxiliary target of view 1" in failed.message

@@ -10,7 +10,8 @@ validation seeds; its standard radiographs, :func:`~xdrr_ros.translation.dataset
 3. translation of every vertebra's patch in both views (shipped weights), middle channel = target
    (``targets='oracle'``: the ground-truth DRR of the varied mesh instead, a diagnostic upper bound);
 4. non-rigid registration (t, r, s, shape modes of the level's MLS + PCA model built on the template) of
-   every vertebra, NCC, both views (:class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar`);
+   every vertebra, NCC, both views (:class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar`); with
+   ``auxiliary_weight`` > 0 plus that weight x NCC_GRAD against the X-ray patch itself (:func:`xray_patches`);
 5. regularisation: the spine model fitted to the registered landmarks weighted by confidence, with the
    step-1 detections as a second observation of each body centre (SD sigma).
 
@@ -123,6 +124,17 @@ def translated_targets(translator, displays, views, initial):
                  np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in initial}
 
 
+def xray_patches(translator, displays, views, models):
+    """{level: X-ray patches (V, S, S)}: each view's radiograph cropped as the translator crops it, z-scored
+    (bone bright) -- the auxiliary targets of ``RegistrationConfig.auxiliary_weight``."""
+    from ..translation.appearance import normalise_patch
+    from ..translation.patches import crop_patch
+
+    size = translator.size
+    return {lv: np.stack([normalise_patch(crop_patch(displays[n], translator.crop_transform(views[n], m), size))
+                          for n in VIEW_NAMES]) for lv, m in models.items()}
+
+
 def registration_targets(setup, truth, views, displays, models):
     """{level: (patch views, targets)} about ``models``: the translator's middle channels of ``displays``, or
     the ground-truth DRRs of ``truth`` when the setup has no translator (oracle targets)."""
@@ -166,10 +178,14 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     sec["initialisation"] = time.perf_counter() - t
     t = time.perf_counter()
     targets = registration_targets(setup, truth, views, displays, initial)
+    per_task = None
+    if setup.translator is not None and setup.registrar.config.auxiliary_weight > 0:
+        per_task = {lv: {"auxiliary_targets": x} for lv, x in
+                    xray_patches(setup.translator, displays, views, initial).items()}
     sec["translation"] = time.perf_counter() - t
     t = time.perf_counter()
     tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]
-    results = setup.registrar.register_all(tasks, seed=seed)
+    results = setup.registrar.register_all(tasks, per_task, seed=seed)
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     registered, weights = _registered_models(setup, initial, results)

@@ -39,6 +39,9 @@ def add_arguments(parser):
     parser.add_argument("--restarts", type=check.integer(0, 20), default=0,
                         help="CMA-ES restarts while confidence < 0.9 (default 0, one run per vertebra as the paper: "
                              "translated targets rarely reach 0.9 NCC, so restarts would triple the time)")
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+                        help="weight of NCC_GRAD against the X-ray patch itself, added to each view's score "
+                             "(default 0: the translated target alone)")
 
 
 def add_run_arguments(parser):
@@ -82,7 +85,7 @@ def run(args):
     from .plots import plot_pose_errors
 
     sd = DEFAULT_DETECTION_SD_MM if args.detection_sd is None else args.detection_sd
-    cfg = pipeline_config(args.metric, args.restarts)
+    cfg = pipeline_config(args.metric, args.restarts, auxiliary_weight=args.xray_weight)
     t0 = time.perf_counter()
     setup = build_setup(cfg, args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
     setup_s = time.perf_counter() - t0
@@ -99,6 +102,7 @@ def run(args):
     doc = {"seed": args.seed, "variant_seeds": list(seeds),
            "levels": list(setup.templates), "targets": args.targets, "detection_sd_mm": sd,
            "n_modes": args.modes, "workers": args.workers, "metric": args.metric, "restarts": args.restarts,
+           "xray_weight": args.xray_weight,
            "setup_seconds": setup_s,
            "translator": None if setup.translator is None else setup.translator.metadata["pa"],
            "initial_shape": "the level's mean shape (undeformed CT template), shape coefficients 0"}

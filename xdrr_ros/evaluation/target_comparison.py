@@ -8,8 +8,10 @@ displaces the ground-truth model about its own frame (U[-5, 5] mm, U[-10, 10] de
 same starts for every metric and target); the patch is cropped about the *displaced* model, as at run time:
 the level's mean shape (the undeformed CT) at the start pose, its neighbours' mean shapes displaced as
 :func:`~xdrr_ros.translation.prior.displaced_prior` draws them (what a prior-guided translator sees).
-Targets: ``xray`` (the z-scored X-ray patch) or ``translated`` (the translator's middle channel; with
-``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes). The model
+Targets: ``xray`` (the z-scored X-ray patch), ``translated`` (the translator's middle channel; with
+``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes) or
+``combined`` (the translated target, plus ``--xray-weight`` x NCC_GRAD against the X-ray patch per view:
+``RegistrationConfig.auxiliary_weight``). The model
 registered is the variant's ground-truth mesh (the paper's experiment isolates the target's effect; the
 pipeline experiment never uses it). Statuses as the registration node decides them: NCC fits by the shipped
 rigid calibration (``registration/calibration.json``), the other metrics by the raw rule. Error: RMS 3D
@@ -28,7 +30,8 @@ from .. import cli_args as check
 from ..similarity import METRICS
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
-TARGETS = ("xray", "translated")
+TARGETS = ("xray", "translated", "combined")
+DEFAULT_TARGETS = TARGETS[:2]
 
 
 def uncertainty_weights(sd):
@@ -40,8 +43,8 @@ def uncertainty_weights(sd):
 
 
 def _targets(translator, displays, views, label, initial, uncertainty):
-    """{target: (patch views, images (V, S, S), weights or None)} of ``label`` from the initial models
-    ``initial`` (it and its neighbours)."""
+    """{target: (patch views, images (V, S, S), weights or None, auxiliary targets or None)} of ``label``
+    from the initial models ``initial`` (it and its neighbours)."""
     from ..translation.appearance import normalise_patch
     from ..translation.patches import crop_patch
 
@@ -55,7 +58,9 @@ def _targets(translator, displays, views, label, initial, uncertainty):
         trans.append(out.image[1])
         sd.append(None if out.uncertainty is None else out.uncertainty[1])
     weights = uncertainty_weights(np.stack(sd)) if uncertainty else None
-    return {"xray": (pviews, np.stack(xray), None), "translated": (pviews, np.stack(trans), weights)}
+    xray, trans = np.stack(xray), np.stack(trans)
+    return {"xray": (pviews, xray, None, None), "translated": (pviews, trans, weights, None),
+            "combined": (pviews, trans, weights, xray)}
 
 
 def trial_initial_models(level, start, truth, templates, rng):
@@ -81,7 +86,7 @@ def trial_config(seed):
 
 
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
-                          targets=TARGETS, progress=print, validation=False):
+                          targets=DEFAULT_TARGETS, progress=print, validation=False, xray_weight=2.0):
     """The Table III document (see module doc)."""
     from ..geometry.pose import pose_vector_to_matrix
     from ..phantom.models import ct_vertebra_models
@@ -110,10 +115,11 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
                 initial = trial_initial_models(lv, start, d.models, templates, rng)
                 cases = _targets(translator, displays, d.views, lv, initial, uncertainty)
                 for target in targets:
-                    pviews, images, weights = cases[target]
+                    pviews, images, weights, aux = cases[target]
                     for metric in metrics:
                         res = registrar.register(name, pviews, images, start, weights=weights, metric=metric,
-                                                 seed=seed * 1000 + k)
+                                                 seed=seed * 1000 + k, auxiliary_targets=aux,
+                                                 auxiliary_weight=0.0 if aux is None else xray_weight)
                         per_trial.append({"variant": d.seed, "level": lv, "trial": k, "target": target,
                                           "metric": metric, "rms_mm": landmark_rms(res.landmarks_world, truth),
                                           "status": res.status.name, "confidence": res.confidence,
@@ -122,8 +128,9 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
             progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: NCC " + "  ".join(
                 f"{t} {np.mean([r['rms_mm'] for r in done if r['target'] == t]):.2f} mm" for t in targets
                 if done))
-    return _document(per_trial, levels, metrics, targets, trials, seed, [d.seed for d in data], uncertainty,
-                     time.perf_counter() - t0)
+    doc = _document(per_trial, levels, metrics, targets, trials, seed, [d.seed for d in data], uncertainty,
+                    time.perf_counter() - t0)
+    return {**doc, "xray_weight": xray_weight} if "combined" in targets else doc
 
 
 def _document(per_trial, levels, metrics, targets, trials, seed, seeds, uncertainty, seconds):
@@ -187,8 +194,10 @@ def add_arguments(parser):
                         help="comma-separated levels (default: the held-out levels)")
     parser.add_argument("--metrics", type=check.choice_list(METRICS, upper=True), default=",".join(METRICS),
                         help="comma-separated metrics")
-    parser.add_argument("--targets", type=check.choice_list(TARGETS), default=",".join(TARGETS),
-                        help="comma-separated targets (xray, translated)")
+    parser.add_argument("--targets", type=check.choice_list(TARGETS), default=",".join(DEFAULT_TARGETS),
+                        help="comma-separated targets (xray, translated, combined; default xray,translated)")
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=2.0,
+                        help="combined target: weight of NCC_GRAD against the X-ray patch (default 2)")
     parser.add_argument("--uncertainty", type=check.integer(0, 64), default=0,
                         help="dropout passes for uncertainty weights on the translated target (default 0: none)")
     check.add_validation_flag(parser)
@@ -204,7 +213,7 @@ def run(args):
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     doc = run_target_comparison(args.trials, args.seed, args.variants, levels, metrics, args.uncertainty, targets,
-                                validation=args.validation)
+                                validation=args.validation, xray_weight=args.xray_weight)
     out.write_text(json.dumps(doc, indent=1))
     box_plot(doc, out.with_suffix(".boxplot.png"))
     print(json.dumps({"mean_rms_mm": doc["mean_rms_mm"], "success_rate": doc["success_rate"],

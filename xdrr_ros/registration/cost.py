@@ -99,10 +99,13 @@ class RegistrationCost:
     ``renderer`` holds object ``name`` (added with the shape modes for non-rigid) and views matching
     ``targets`` (V, H, W). ``weights`` (V, H, W) or None: the optional weight map per view. One multi-view
     metric (``similarity.make_metric``, target statistics precomputed once); :meth:`scores` gives the (N, V)
-    per-view similarities of a population, :meth:`__call__` their sum (N,). ``n_evaluations`` counts
-    candidate evaluations."""
+    per-view similarities of a population, :meth:`__call__` their sum (N,). ``auxiliary``: None or
+    (metric name, targets (V, H, W), weight): each view's score plus weight x that metric of the same DRR
+    against the second target (the X-ray patch), one render for both. ``n_evaluations`` counts candidate
+    evaluations."""
 
-    def __init__(self, renderer, name, targets, initial_pose, parametrisation, metric="NCC", weights=None):
+    def __init__(self, renderer, name, targets, initial_pose, parametrisation, metric="NCC", weights=None,
+                 auxiliary=None):
         self.renderer = renderer
         self.name = name
         self.targets = np.asarray(targets, dtype=np.float32)
@@ -113,6 +116,10 @@ class RegistrationCost:
         self.metric_name = metric
         w = None if weights is None else np.asarray(weights, dtype=np.float32)
         self.metric = make_metric(metric, self.targets, weights=w)  # (V, H, W): target statistics once
+        self.auxiliary = None
+        if auxiliary is not None:
+            name_aux, targets_aux, weight = auxiliary
+            self.auxiliary = (make_metric(name_aux, np.asarray(targets_aux, dtype=np.float32)), float(weight))
         self.n_evaluations = 0
 
     def render(self, dv):
@@ -126,7 +133,11 @@ class RegistrationCost:
 
     def scores_of_images(self, images):
         """Per-view similarities (N, V) of rendered images (N, V, H, W)."""
-        return np.asarray(self.metric.score_views(images), dtype=float).reshape(images.shape[0], -1)
+        s = np.asarray(self.metric.score_views(images), dtype=float).reshape(images.shape[0], -1)
+        if self.auxiliary is not None:
+            metric, weight = self.auxiliary
+            s = s + weight * np.asarray(metric.score_views(images), dtype=float).reshape(s.shape)
+        return s
 
     def scores(self, dv):
         """Per-view similarities (N, V) of the candidates dv (N, d)."""

@@ -41,6 +41,10 @@ class RegistrationConfig:
 
     mode: str = "rigid"                 # 'rigid' | 'scale' | 'nonrigid'
     metric: str = "NCC"                 # SSD | NCC | NGI | NCC_GRAD | NMI
+    # a second target per view (register's auxiliary_targets: the raw X-ray patch beside the translated one),
+    # scored by auxiliary_metric and added to each view's score times auxiliary_weight (0: not used)
+    auxiliary_metric: str = "NCC_GRAD"
+    auxiliary_weight: float = 0.0
     popsize: int = 10
     translation_range_mm: float = 5.0   # experiment range; bounds = range + margin
     rotation_range_deg: float = 10.0
@@ -228,17 +232,17 @@ def _cma_run(cost, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=N
     return run
 
 
-def _check_inputs(views, targets):
+def _check_inputs(views, targets, what="target"):
     """None, or why ``targets`` (V, H, W) cannot be registered through ``views``."""
     if targets.ndim != 3 or targets.shape[0] != len(views):
-        return f"targets {targets.shape} do not match {len(views)} views"
+        return f"{what}s {targets.shape} do not match {len(views)} views"
     if any((v.height, v.width) != targets.shape[1:] for v in views):
-        return "target size differs from the view size"
+        return f"{what} size differs from the view size"
     for i, t in enumerate(targets):
         if not np.all(np.isfinite(t)):
-            return f"target of view {i} has non-finite pixels"
+            return f"{what} of view {i} has non-finite pixels"
         if float(t.std()) <= 1e-6 * (1.0 + float(np.abs(t).max())):
-            return f"target of view {i} is blank (constant image)"
+            return f"{what} of view {i} is blank (constant image)"
     return None
 
 
@@ -306,22 +310,27 @@ def _stage_plans(cfg, name, object_names, search):
     return plans
 
 
-def _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, metric):
+def _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, cfg, auxiliary_targets):
     """The Eq. 4 cost of ``stage`` (renderer views set to the stage's resolution)."""
     f = stage.downsample
     renderer.set_views(downsampled_views(views, f))
     w = None if weights is None else _block_average(np.asarray(weights, np.float32), f)
-    return RegistrationCost(renderer, stage.obj, _block_average(targets, f), initial_pose, search.param, metric, w)
+    aux = None
+    if auxiliary_targets is not None and cfg.auxiliary_weight > 0:
+        aux = (cfg.auxiliary_metric, _block_average(auxiliary_targets, f), cfg.auxiliary_weight)
+    return RegistrationCost(renderer, stage.obj, _block_average(targets, f), initial_pose, search.param, cfg.metric,
+                            w, aux)
 
 
-def _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose):
+def _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose, auxiliary_targets):
     """Run the plans in order -> (accumulator, the last stage's cost)."""
     acc, costs = _Accumulator(search.x0), {}
     for stage in plans:
         t_stage = time.perf_counter()
         key = (stage.obj, stage.downsample)
         if key not in costs:
-            costs[key] = _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, cfg.metric)
+            costs[key] = _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, cfg,
+                                     auxiliary_targets)
         left = cfg.max_evaluations - acc.evaluations
         budget = left if stage.budget_divisor == 1 else max(cfg.popsize, left // stage.budget_divisor)
         run = _cma_run(costs[key], acc.x, stage.sigma, search.lower, search.upper, stage.tol, cfg.popsize, budget,
@@ -400,7 +409,7 @@ def _shape_problem(cfg, shape_model):
 
 
 def register(renderer, name, views, targets, initial_pose, config=None, *, weights=None, shape_model=None,
-             landmarks_local=None):
+             landmarks_local=None, auxiliary_targets=None):
     """Register object ``name`` (already added to ``renderer``; with its shape modes for non-rigid) onto
     ``targets`` (V, H, W) seen through ``views`` (V ProjectionModels of the patches, matching the targets).
 
@@ -410,6 +419,8 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     carries (needed for 'nonrigid', whose ``n_modes`` are all optimised, and for a ``fixed_shape``; fitted
     landmarks follow the shape).
     ``landmarks_local`` (4, 3): landmarks of a rigid model (ignored when ``shape_model`` is given).
+    ``auxiliary_targets`` (V, H, W): a second target per view (the X-ray patch), used when
+    ``config.auxiliary_weight`` > 0 (the confidence and status stay those of ``targets``).
     The renderer's views are restored to ``views`` on return. Returns a :class:`RegistrationResult`.
 
     Errors: unusable input (targets, a model outside the views, a non-rigid call or a fixed shape without a
@@ -423,6 +434,9 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     views = list(views)
     targets = targets[None] if targets.ndim == 2 else targets
     problem = _check_inputs(views, targets)
+    if auxiliary_targets is not None and cfg.auxiliary_weight > 0:
+        auxiliary_targets = np.asarray(auxiliary_targets, dtype=np.float32)
+        problem = problem or _check_inputs(views, auxiliary_targets, "auxiliary target")
     problem = problem or _shape_problem(cfg, shape_model)
     if problem:
         return RegistrationResult.failed(initial_pose, problem)
@@ -434,7 +448,8 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
         if missing is not None:
             return RegistrationResult.failed(initial_pose, f"the model does not project into view {missing}")
         plans = _stage_plans(cfg, name, set(renderer.object_names), search)
-        acc, cost = _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose)
+        acc, cost = _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose,
+                                auxiliary_targets)
         # confidence = NCC of the fit against the last stage's targets (at that stage's resolution)
         confidence_metric = make_metric("NCC", cost.targets)
         _restart(acc, cost, confidence_metric, cfg, search)

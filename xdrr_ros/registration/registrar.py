@@ -56,10 +56,11 @@ class VertebraRegistrar:
         if label + COARSE_SUFFIX in self._renderer.object_names:
             self._renderer.remove_object(label + COARSE_SUFFIX)
 
-    def register(self, label, views, targets, initial_pose, weights=None, **overrides):
+    def register(self, label, views, targets, initial_pose, weights=None, auxiliary_targets=None, **overrides):
         """Register ``label`` onto ``targets`` (V, H, W) seen through the patch ``views``; ``overrides`` replace
         :class:`RegistrationConfig` fields for this call (e.g. ``mode='nonrigid'``, ``metric='NGI'``, or a
         rigid fit at a ``fixed_shape`` of the level's shape model).
+        ``auxiliary_targets``: the second target per view (see :func:`register`).
         A level without a model is SKIPPED; otherwise :func:`register` decides (FAILED on unusable input,
         e.g. non-rigid without a shape model)."""
         if label not in self._models:
@@ -68,4 +69,4 @@ class VertebraRegistrar:
         cfg = replace(self.config, **overrides)
         return register(self._renderer, label, views, targets, initial_pose, cfg, weights=weights,
                         shape_model=shape_model if cfg.mode == "nonrigid" or cfg.fixed_shape else None,
-                        landmarks_local=landmarks)
+                        landmarks_local=landmarks, auxiliary_targets=auxiliary_targets)
