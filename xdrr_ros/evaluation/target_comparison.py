@@ -124,8 +124,9 @@ def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=ME
                                           "metric": metric, "rms_mm": landmark_rms(res.landmarks_world, truth),
                                           "status": res.status.name, "confidence": res.confidence,
                                           "seconds": res.wall_time_s})
-            done = [r for r in per_trial if r["level"] == lv and r["variant"] == d.seed and r["metric"] == "NCC"]
-            progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: NCC " + "  ".join(
+            first = metrics[0]
+            done = [r for r in per_trial if r["level"] == lv and r["variant"] == d.seed and r["metric"] == first]
+            progress(f"[{time.perf_counter() - t0:7.1f} s] variant {d.seed} {lv}: {first} " + "  ".join(
                 f"{t} {np.mean([r['rms_mm'] for r in done if r['target'] == t]):.2f} mm" for t in targets
                 if done))
     doc = _document(per_trial, levels, metrics, targets, trials, seed, [d.seed for d in data], uncertainty,
