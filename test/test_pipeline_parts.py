@@ -144,7 +144,8 @@ def test_update_spine_follows_a_small_motion():
 
 def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
     """Every vertebra is re-registered from its last pose with the update's search at its own last shape
-    coefficients held fixed (a vertebra without them: the model as added); the new models keep that shape."""
+    coefficients held fixed (a vertebra without them: the model as added); the new models keep that shape;
+    auxiliary targets go with their own level's task."""
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.registration import RegistrationResult
     from xdrr_ros.spine import spine_statistics
@@ -167,6 +168,10 @@ def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
     assert per_task["T7"] == {**UPDATE_SEARCH, "fixed_shape": (0.5, -1.0)}
     assert per_task["T8"] == {**UPDATE_SEARCH, "fixed_shape": ()}
     np.testing.assert_array_equal(new["T7"].shape_coefficients, [0.5, -1.0])
+    xray = np.ones((2, 4, 4), np.float32)                  # a level's X-ray patches go with its own task only
+    update_spine(spine_statistics(ct), Recorder(), last, targets, seed=7, auxiliary_targets={"T8": xray})
+    per_task = calls[-1][1]
+    assert per_task["T8"]["auxiliary_targets"] is xray and "auxiliary_targets" not in per_task["T7"]
 
 
 def test_registration_targets_crop_about_the_models_translated_or_oracle():

@@ -39,14 +39,11 @@ def add_arguments(parser):
     parser.add_argument("--restarts", type=check.integer(0, 20), default=0,
                         help="CMA-ES restarts while confidence < 0.9 (default 0, one run per vertebra as the paper: "
                              "translated targets rarely reach 0.9 NCC, so restarts would triple the time)")
-    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
-                        help="weight of NCC_GRAD against the X-ray patch itself, added to each view's score "
-                             "(default 0: the translated target alone)")
 
 
 def add_run_arguments(parser):
     """The arguments ``xdrr evaluate pipeline`` and ``xdrr evaluate update`` share: workers, shape modes,
-    targets, translator weights."""
+    targets, translator weights, the X-ray target's weight."""
     parser.add_argument("--workers", type=check.integer(1, 64), default=default_workers(),
                         help="registration worker processes (default: the CPUs, here %(default)s; on 2 cores "
                              "measured 9.2 s per spine against 13.7 s with one process whose renderer uses both)")
@@ -56,6 +53,9 @@ def add_run_arguments(parser):
                              "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
                         help="translator weights folder (default: the shipped ones)")
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+                        help="weight of NCC_GRAD against the X-ray patch itself, added to each view's score "
+                             "(default 0: the translated target alone)")
 
 
 def _print_summary(doc):

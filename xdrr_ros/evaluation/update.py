@@ -57,12 +57,16 @@ def update_once(setup, last, data, displays, seed):
     """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
     with the pipeline's registrar -> (final models, results, regularisation, seconds per stage)."""
     from ..spine.update import update_spine
-    from .pipeline import registration_targets
+    from .pipeline import registration_targets, xray_patches
 
     t = time.perf_counter()
     targets = registration_targets(setup, data.models, data.views, displays, last)
+    aux = None
+    if setup.translator is not None and setup.registrar.config.auxiliary_weight > 0:
+        aux = xray_patches(setup.translator, displays, data.views, last)
     translation_s = time.perf_counter() - t
-    models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed)
+    models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed,
+                                             auxiliary_targets=aux)
     sec = {"translation": translation_s, **sec}
     sec["total"] = sum(sec.values())
     return models, results, reg, sec
@@ -94,7 +98,8 @@ def run(args):
     from .pipeline import build_setup, landmark_stats, load_case, pipeline_config, run_pipeline_once
 
     seed = case_seeds(args.seed, 1, args.validation)[0]
-    setup = build_setup(pipeline_config(), args.modes, args.workers, args.targets, weights_dir=args.weights_dir)
+    setup = build_setup(pipeline_config(auxiliary_weight=args.xray_weight), args.modes, args.workers, args.targets,
+                        weights_dir=args.weights_dir)
     with_xray = args.targets == "translator"
     truth, views, displays = load_case(seed, setup.templates, with_xray)
     try:
@@ -117,7 +122,8 @@ def run(args):
     doc = {"seed": args.seed, "variant_seed": seed, "first_pipeline": {"landmarks": first, "seconds": sec0},
            "landmark_mean_mm": float(np.mean([r["after"]["landmark_mean_mm"] for r in rows])),
            "seconds_per_update": float(np.mean([r["seconds"]["total"] for r in rows])), "updates": rows,
-           "search": UPDATE_SEARCH, "workers": args.workers, "targets": args.targets}
+           "search": UPDATE_SEARCH, "workers": args.workers, "targets": args.targets,
+           "xray_weight": args.xray_weight}
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=1, default=float))

@@ -82,17 +82,22 @@ def warm_search(shape_coefficients=()):
     return {**UPDATE_SEARCH, "fixed_shape": tuple(float(c) for c in np.ravel(shape_coefficients))}
 
 
-def update_spine(stats, registrar, last, targets, seed=0, motion_prior_sd_mm=MOTION_PRIOR_SD_MM):
+def update_spine(stats, registrar, last, targets, seed=0, motion_prior_sd_mm=MOTION_PRIOR_SD_MM,
+                 auxiliary_targets=None):
     """Re-register every vertebra of ``last`` {label: VertebraModel} on ``targets`` {label: (patch views,
     images (V, H, W))} from its last pose and shape (:func:`warm_search`) with ``registrar`` (a
     :class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar` holding the levels' models, with the shape
     models their coefficients refer to), then regularise
     with the last result moved by the :func:`global_motion` as a prediction (SD ``motion_prior_sd_mm``; None:
-    without it) -> (models, results, Regularisation, seconds per stage)."""
+    without it) -> (models, results, Regularisation, seconds per stage). ``auxiliary_targets`` {label: (V, H,
+    W)}: the second targets of the registrar's ``auxiliary_weight`` (the X-ray patches)."""
     sec, t = {}, time.perf_counter()
     labels = [lv for lv in last if lv in targets]
+    aux = auxiliary_targets or {}
+    per_task = {lv: {**warm_search(last[lv].shape_coefficients),
+                     **({"auxiliary_targets": aux[lv]} if lv in aux else {})} for lv in labels}
     results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in labels],
-                                     {lv: warm_search(last[lv].shape_coefficients) for lv in labels}, seed=seed)
+                                     per_task, seed=seed)
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
