@@ -349,6 +349,24 @@ def test_drr_patch_without_uncertainty_and_errors():
         cv.msg_to_drr_patch(msg)
 
 
+def test_drr_patch_carries_its_xray_patch():
+    """The optional X-ray patch: absent -> empty field and None; present -> 32FC1 round trip; another size than
+    the image's is refused both ways."""
+    view = ProjectionModel.from_krt(K, np.eye(3), [0.0, 0.0, 1000.0], 256, 192)
+    img = np.zeros((3, 8, 12), np.float32)
+    assert cv.msg_to_drr_patch(cv.drr_patch_to_msg("T8", "pa", img, np.eye(3), view)).xray_patch is None
+    xray = np.random.default_rng(2).normal(size=(8, 12)).astype(np.float32)
+    msg = cv.drr_patch_to_msg("T8", "pa", img, np.eye(3), view, xray_patch=xray)
+    assert msg.xray_patch.encoding == "32FC1" and (msg.xray_patch.width, msg.xray_patch.height) == (12, 8)
+    back = cv.msg_to_drr_patch(deserialize_message(serialize_message(msg), type(msg)))
+    np.testing.assert_array_equal(back.xray_patch, xray)
+    with pytest.raises(MessageConversionError, match="X-ray patch shape"):
+        cv.drr_patch_to_msg("T8", "pa", img, np.eye(3), view, xray_patch=xray[:4])
+    msg.xray_patch = cv.array_to_image_msg(xray[:4], encoding="32FC1")
+    with pytest.raises(ImageConversionError, match="X-ray patch is 12x4"):
+        cv.msg_to_drr_patch(msg)
+
+
 def test_marker_meshes_decimate_once_per_level_mesh_and_face_count():
     """``MarkerMeshes``: the decimated mesh is made once and reused while the level's mesh and the face count
     stay; a new mesh or another face count makes it anew (about that many faces)."""

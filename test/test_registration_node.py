@@ -33,14 +33,16 @@ def case():
     return truth, initial, views, gt
 
 
-def patch_array_msg(gt, stamp, levels=LEVELS):
+def patch_array_msg(gt, stamp, levels=LEVELS, xray=None):
+    """The DrrPatchArray of the ground-truth patches ``gt`` (``xray`` {(level, view): (S, S)}: X-ray patches)."""
     header = make_header("xray_world", stamp)
     msg = DrrPatchArray(header=header)
     for lv in levels:
         for name, p in gt[lv].items():
             full = p.view  # the patch view; the message carries the full view + A
             msg.patches.append(drr_patch_to_msg(lv, name, p.image, p.a, _full_view(full, p.a),
-                                                make_header("xray_world", stamp)))
+                                                make_header("xray_world", stamp),
+                                                xray_patch=(xray or {}).get((lv, name))))
     return msg
 
 
@@ -224,6 +226,40 @@ def test_services_answer_while_registering(system, case):
     assert busy, "the frame finished before the services answered: the test proves nothing"
     assert answered < 1.0
     assert spin_until(ex, lambda: probe.regs, 60.0)
+
+
+def test_xray_patches_are_the_second_target_by_xray_weight(system, case):
+    """Patches carrying an X-ray patch drawn at another pose (3 mm off): with ``xray_weight`` 0 the fit stays on
+    the translated target (the truth), with a heavy weight it follows the X-ray patch; the diagnostic names
+    the vertebrae registered with it."""
+    from xdrr_ros.drr.renderer import MeshDRRRenderer
+    from xdrr_ros.geometry.pose import pose_vector_to_matrix
+
+    node, probe, ex = system
+    truth, _, _, gt = case
+    other = truth["T9"].pose @ pose_vector_to_matrix([3.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    r = MeshDRRRenderer([p.view for p in gt["T9"].values()])
+    r.add_object("T9", truth["T9"].mesh)
+    drawn = r.render("T9", other[None])[0]
+    xray = {("T9", name): drawn[k] for k, name in enumerate(gt["T9"])}
+    moved = truth["T9"].landmarks_world() - truth["T9"].pose[:3, 3] + other[:3, 3]
+    for stamp, weight in ((40.0, 0.0), (41.0, 10.0)):
+        done = node.set_parameters([Parameter("xray_weight", value=weight), Parameter("warm_start", value=False)])
+        assert all(d.successful for d in done)
+        probe.patches_pub.publish(patch_array_msg(gt, stamp, levels=("T9",), xray=xray))
+        assert spin_until(ex, lambda: probe.regs and probe.regs[-1].header.stamp.sec == int(stamp), 60.0)
+        reg = probe.regs[-1].registrations[0]
+        lm = np.array([[p.x, p.y, p.z] for p in reg.fitted.landmarks]) * 1000.0
+        to_truth = float(np.sqrt(((lm - truth["T9"].landmarks_world()) ** 2).sum(1).mean()))
+        to_moved = float(np.sqrt(((lm - moved) ** 2).sum(1).mean()))
+        assert (to_truth < 0.5) if weight == 0 else (to_moved < 1.0 < to_truth), (weight, to_truth, to_moved)
+
+        def frame_values():   # the frame's status comes after its results
+            status = node.diagnostics.stage_status("registration")
+            return {} if status is None else {v.key: v.value for v in status.values}
+
+        assert spin_until(ex, lambda: frame_values().get("stamp") == f"{stamp:.3f}", 10.0)
+        assert frame_values()["with_xray_target"] == ("T9" if weight else "")
 
 
 def test_parameter_change_applies_to_the_next_pair(system, case):

@@ -26,3 +26,8 @@ sensor_msgs/CameraInfo camera_info
 # Optional per-pixel uncertainty of image (32FC3 or 32FC1, same width/height, standard deviation in the units
 # of image). Empty (width = height = 0, no data) when absent.
 sensor_msgs/Image uncertainty
+
+# Optional: the source X-ray patch itself, in the same crop (32FC1, the same width/height as image): the
+# radiograph resampled through patch_transform, z-scored per patch, bone bright (the translator's input
+# before its high-pass). The registration's second target (its parameter xray_weight). Empty when absent.
+sensor_msgs/Image xray_patch

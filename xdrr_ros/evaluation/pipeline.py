@@ -125,13 +125,9 @@ def translated_targets(translator, displays, views, initial):
 
 
 def xray_patches(translator, displays, views, models):
-    """{level: X-ray patches (V, S, S)}: each view's radiograph cropped as the translator crops it, z-scored
-    (bone bright) -- the auxiliary targets of ``RegistrationConfig.auxiliary_weight``."""
-    from ..translation.appearance import normalise_patch
-    from ..translation.patches import crop_patch
-
-    size = translator.size
-    return {lv: np.stack([normalise_patch(crop_patch(displays[n], translator.crop_transform(views[n], m), size))
+    """{level: X-ray patches (V, S, S)}: each view's radiograph cropped as the translator crops it
+    (``Translator.xray_patch``) -- the auxiliary targets of ``RegistrationConfig.auxiliary_weight``."""
+    return {lv: np.stack([translator.xray_patch(displays[n], translator.crop_transform(views[n], m))
                           for n in VIEW_NAMES]) for lv, m in models.items()}
 
 

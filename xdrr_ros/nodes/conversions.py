@@ -439,6 +439,7 @@ class DrrPatchData(NamedTuple):
     patch_transform: np.ndarray   # (3, 3): full-image pixels -> patch pixels
     view: ProjectionModel         # the full source image's projection (world mm -> pixels)
     uncertainty: np.ndarray | None  # (H, W) or (3, H, W) float32, or None
+    xray_patch: np.ndarray | None = None  # (H, W) float32: the z-scored X-ray patch in the same crop, or None
 
     def patch_view(self) -> ProjectionModel:
         """The projection of the patch itself: ``A @ P`` with the patch's width and height."""
@@ -466,10 +467,11 @@ def _check_patch_transform(a):
 
 
 def drr_patch_to_msg(label: str, view_name: str, image, patch_transform, view: ProjectionModel, header=None,
-                     uncertainty=None) -> DrrPatch:
+                     uncertainty=None, xray_patch=None) -> DrrPatch:
     """Build an ``xdrr_msgs/DrrPatch``: image (3, H, W) (the core's channels-first layout) -> 32FC3 (H, W, 3),
     patch_transform (3, 3) row-major, the full view as CameraInfo (``header`` is used for the patch, its image
-    and the camera info), optional uncertainty (H, W) -> 32FC1 or (3, H, W) -> 32FC3."""
+    and the camera info), optional uncertainty (H, W) -> 32FC1 or (3, H, W) -> 32FC3, optional X-ray patch
+    (H, W) -> 32FC1."""
     _check_label(label)
     if not view_name:
         raise MessageConversionError("view_name must not be empty")
@@ -489,6 +491,11 @@ def drr_patch_to_msg(label: str, view_name: str, image, patch_transform, view: P
         if u.shape[-2:] != img.shape[1:] or u.ndim not in (2, 3) or (u.ndim == 3 and u.shape[0] != 3):
             raise MessageConversionError(f"uncertainty shape {u.shape} does not match the image {img.shape}")
         msg.uncertainty = array_to_image_msg(_channels_last(u), _copy_header(header))
+    if xray_patch is not None:
+        x = np.asarray(xray_patch, dtype=np.float32)
+        if x.shape != img.shape[1:]:
+            raise MessageConversionError(f"X-ray patch shape {x.shape} does not match the image {img.shape}")
+        msg.xray_patch = array_to_image_msg(x, _copy_header(header), "32FC1")
     return msg
 
 
@@ -502,6 +509,13 @@ def msg_to_drr_patch(msg: DrrPatch) -> DrrPatchData:
         if uncertainty.shape[-2:] != image.shape[1:]:
             raise ImageConversionError(f"uncertainty is {msg.uncertainty.width}x{msg.uncertainty.height}, "
                                        f"the image {msg.image.width}x{msg.image.height}")
+    xray = None
+    if not is_empty_image(msg.xray_patch):
+        xray = image_msg_to_array(msg.xray_patch, "32FC1")
+        if xray.shape != image.shape[1:]:
+            raise ImageConversionError(f"X-ray patch is {msg.xray_patch.width}x{msg.xray_patch.height}, "
+                                       f"the image {msg.image.width}x{msg.image.height}")
     return DrrPatchData(header=msg.header, label=msg.label, view_name=msg.view_name, image=image,
                         patch_transform=_check_patch_transform(msg.patch_transform),
-                        view=camera_info_to_projection(msg.camera_info), uncertainty=uncertainty)
+                        view=camera_info_to_projection(msg.camera_info), uncertainty=uncertainty,
+                        xray_patch=xray)

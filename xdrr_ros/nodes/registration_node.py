@@ -72,6 +72,9 @@ def _declare_parameters(node):
             "mesh, built when the models arrive)", 1, 50)
     declare(node, "shape_bound_sd", 1.0, "nonrigid: search bound of each shape coefficient, in SDs (the "
             "pipeline's, xdrr_ros.evaluation.pipeline.PIPELINE_SHAPE_BOUND_SD)", 0.0, 10.0)
+    declare(node, "xray_weight", 0.0, "weight of NCC on gradients against each patch's X-ray patch (DrrPatch "
+            "xray_patch: the translator's publish_xray_patch), added to each view's score; 0 = the translated "
+            "target alone (the failure calibration was made without it)", 0.0, 100.0)
     declare(node, "popsize", 10, "CMA-ES population size", 4, 200)
     declare(node, "translation_range", 0.005, "search range of each translation (m) about the start", 0.0, 0.1)
     declare(node, "rotation_range", math.radians(10.0), "search range of each rotation (rad) about the start",
@@ -136,7 +139,8 @@ class RegistrationNode(ManagedNode):
             rotation_range_deg=math.degrees(float(self._p("rotation_range"))),
             max_evaluations=evals or None, restarts=int(self._p("restarts")), seed=int(self._p("seed")),
             low_confidence=float(self._p("low_confidence")), failed_confidence=float(self._p("failed_confidence")),
-            shape_bound_sd=float(self._p("shape_bound_sd")), calibration=self._calibrations)
+            shape_bound_sd=float(self._p("shape_bound_sd")), calibration=self._calibrations,
+            auxiliary_weight=float(self._p("xray_weight")))
 
     def _shape_modes(self):
         return int(self._p("shape_modes")) if self._p("mode") == "nonrigid" else 0
@@ -290,18 +294,27 @@ class RegistrationNode(ManagedNode):
     def _register(self, header, pairs):
         t0 = time.perf_counter()
         stamp = stamp_to_seconds(header.stamp)
-        jobs, sources, shapes = {}, {}, {}
+        jobs, sources, shapes, xray = {}, {}, {}, {}
         for label, patches in pairs.items():
             pose, shape, sources[label] = self._start_of(label, stamp)
             if sources[label] != "initial":
                 shapes[label] = shape
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
+            if all(p.xray_patch is not None for p in patches):
+                xray[label] = np.stack([p.xray_patch for p in patches])
         warm = list(shapes)
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         self._frames.prepare()
-        results = self._frames.register_frame(jobs, self._warm_overrides(shapes), **overrides)
+        job_overrides = self._warm_overrides(shapes)
+        if overrides["auxiliary_weight"] > 0 and len(xray) < len(jobs):
+            self.get_logger().warning(f"xray_weight > 0 but {len(jobs) - len(xray)} of {len(jobs)} vertebrae came "
+                                      "without X-ray patches (translator publish_xray_patch): those register on the "
+                                      "translated target alone")
+        for label, x in xray.items():
+            job_overrides[label] = {**job_overrides.get(label, {}), "auxiliary_targets": x}
+        results = self._frames.register_frame(jobs, job_overrides, **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)
@@ -313,7 +326,8 @@ class RegistrationNode(ManagedNode):
         values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
                   for k, r in results.items()}
         values.update({"frame_s": f"{total:.3f}", "markers_s": f"{markers_s:.3f}", "stamp": f"{stamp:.3f}",
-                       "warm_started": " ".join(warm),
+                       "warm_started": " ".join(warm), "with_xray_target": " ".join(xray)
+                       if overrides["auxiliary_weight"] > 0 else "",
                        **{f"started_from_{k}": " ".join(lb for lb in sources if sources[lb] == k)
                           for k in set(sources.values())},
                        "frames": self.frames_done})

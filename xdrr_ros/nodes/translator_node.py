@@ -71,6 +71,8 @@ class TranslatorNode(ManagedNode):
         declare(self, "uncertainty_passes", 0, "stochastic dropout passes for the patch uncertainty (0 = none)",
                 0, 64)
         declare(self, "bone_bright", True, "bone is bright in the X-ray images (attenuation display)")
+        declare(self, "publish_xray_patch", False, "each DrrPatch also carries its X-ray patch (xray_patch: the "
+                "registration's second target, its xray_weight; 64 KB per 128 px patch)")
         declare(self, "mesh_source", "auto", "where the vertebra meshes sizing the patches come from",
                 choices=SOURCES)
         declare(self, "image_reliability", "reliable", "QoS reliability of the X-ray subscriptions",
@@ -173,13 +175,15 @@ class TranslatorNode(ManagedNode):
     # --- work -----------------------------------------------------------------------------------------------
     def _translate(self, images, views, models, header):
         out = []
+        bright, with_xray = bool(self._p("bone_bright")), bool(self._p("publish_xray_patch"))
         for v in VIEWS:
-            patches = self.translator.translate(images[v], v, views[v], models, bool(self._p("bone_bright")),
+            patches = self.translator.translate(images[v], v, views[v], models, bright,
                                                 int(self._p("uncertainty_passes")))
             for label in models:
                 p = patches[label]
+                xray = self.translator.xray_patch(images[v], p.a, bright) if with_xray else None
                 out.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
-                    header.frame_id, header.stamp), p.uncertainty))
+                    header.frame_id, header.stamp), p.uncertainty, xray))
         return out
 
     def _checked_set(self, matched):

@@ -139,6 +139,11 @@ class Translator:
         crop alignment)."""
         return vertebra_patch_transform(view, model, self.size, self.dilation, align=self.align)[0]
 
+    def xray_patch(self, image, a, bone_bright=True):
+        """The X-ray patch (S, S) float32 of the crop ``a`` (3x3 full image -> patch) of ``image``: z-scored,
+        bone bright, without the network input's high-pass (the registration's second target)."""
+        return normalise_patch(crop_patch(image, a, self.size), bone_bright)
+
     def _prior(self, patch_view, label, models):
         """The :mod:`.prior` channels (3, S, S) mm of ``label``'s patch: the DRRs of ``models`` (the initial
         ones) of it and its neighbours."""
