@@ -40,6 +40,9 @@ def add_arguments(parser):
                         help="run translator_node and registration_node as separate processes")
     # off by default, as `ros2 bag play` without --clock: the nodes go by the messages' stamps, and the replay's
     # 20 Hz /clock kept this process at 16 % of a core between pairs against 5 % without it (2026-12-22)
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+                        help="the X-ray patch as the registration's second target, with this weight (translator "
+                             "publish_xray_patch, registration xray_weight; default 0: off)")
     parser.add_argument("--clock", action="store_true",
                         help="publish the bag time on /clock while replaying (for use_sim_time consumers)")
 
@@ -70,9 +73,11 @@ def _make_nodes(args, out):
                                                            Parameter("discovery_period", value=0.2)]),
              "monitor": SessionMonitor()}
     if not args.processes:
-        nodes["translator"] = TranslatorNode(parameter_overrides=[mesh, Parameter("weights_dir",
-                                                                                  value=args.weights_dir)])
-        nodes["registration"] = RegistrationNode(parameter_overrides=[mesh, Parameter("mode", value="nonrigid")])
+        nodes["translator"] = TranslatorNode(parameter_overrides=[
+            mesh, Parameter("weights_dir", value=args.weights_dir),
+            Parameter("publish_xray_patch", value=args.xray_weight > 0)])
+        nodes["registration"] = RegistrationNode(parameter_overrides=[
+            mesh, Parameter("mode", value="nonrigid"), Parameter("xray_weight", value=float(args.xray_weight))])
     if args.processes:  # the replay starts once both child nodes are configured (their publishers exist)
         _wait_for_publishers(nodes["monitor"], ("/xdrr/drr_patches", "/xdrr/registrations"), args.timeout)
     nodes["spine"] = SpineModelNode()
@@ -93,9 +98,11 @@ def _start_processes(args, out):
     """translator_node and registration_node as child processes of this interpreter (logs in ``out``)."""
     from .node_processes import start_node
 
+    translator = [f"weights_dir:={args.weights_dir}"] if args.weights_dir else []
+    translator.append(f"publish_xray_patch:={'true' if args.xray_weight > 0 else 'false'}")
     return [start_node(module, ["mesh_source:=phantom_ct", *extra], out / f"{module}.log")
-            for module, extra in (("translator_node", [f"weights_dir:={args.weights_dir}"] if args.weights_dir else []),
-                                  ("registration_node", ["mode:=nonrigid"]))]
+            for module, extra in (("translator_node", translator),
+                                  ("registration_node", ["mode:=nonrigid", f"xray_weight:={float(args.xray_weight)}"]))]
 
 
 def _spin(nodes, pairs, timeout):
