@@ -131,6 +131,14 @@ def xray_patches(translator, displays, views, models):
                           for n in VIEW_NAMES]) for lv, m in models.items()}
 
 
+def auxiliary_targets(setup, displays, views, models):
+    """:func:`xray_patches` about ``models`` when the setup's registrar weighs them (a translator and
+    ``auxiliary_weight`` > 0), else None."""
+    if setup.translator is None or setup.registrar.config.auxiliary_weight <= 0:
+        return None
+    return xray_patches(setup.translator, displays, views, models)
+
+
 def registration_targets(setup, truth, views, displays, models):
     """{level: (patch views, targets)} about ``models``: the translator's middle channels of ``displays``, or
     the ground-truth DRRs of ``truth`` when the setup has no translator (oracle targets)."""
@@ -174,10 +182,8 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     sec["initialisation"] = time.perf_counter() - t
     t = time.perf_counter()
     targets = registration_targets(setup, truth, views, displays, initial)
-    per_task = None
-    if setup.translator is not None and setup.registrar.config.auxiliary_weight > 0:
-        per_task = {lv: {"auxiliary_targets": x} for lv, x in
-                    xray_patches(setup.translator, displays, views, initial).items()}
+    aux = auxiliary_targets(setup, displays, views, initial)
+    per_task = None if aux is None else {lv: {"auxiliary_targets": x} for lv, x in aux.items()}
     sec["translation"] = time.perf_counter() - t
     t = time.perf_counter()
     tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]

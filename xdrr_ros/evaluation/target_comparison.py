@@ -45,16 +45,13 @@ def uncertainty_weights(sd):
 def _targets(translator, displays, views, label, initial, uncertainty):
     """{target: (patch views, images (V, S, S), weights or None, auxiliary targets or None)} of ``label``
     from the initial models ``initial`` (it and its neighbours)."""
-    from ..translation.appearance import normalise_patch
-    from ..translation.patches import crop_patch
-
     size = translator.size
     pviews, xray, trans, sd = [], [], [], []
     for name, view in views.items():
         out = translator.translate(displays[name], name, view, initial, uncertainty_passes=uncertainty,
                                    labels=[label])[label]
         pviews.append(view.with_patch_transform(out.a, size, size))
-        xray.append(normalise_patch(crop_patch(displays[name], out.a, size)))
+        xray.append(translator.xray_patch(displays[name], out.a))
         trans.append(out.image[1])
         sd.append(None if out.uncertainty is None else out.uncertainty[1])
     weights = uncertainty_weights(np.stack(sd)) if uncertainty else None

@@ -57,13 +57,11 @@ def update_once(setup, last, data, displays, seed):
     """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
     with the pipeline's registrar -> (final models, results, regularisation, seconds per stage)."""
     from ..spine.update import update_spine
-    from .pipeline import registration_targets, xray_patches
+    from .pipeline import auxiliary_targets, registration_targets
 
     t = time.perf_counter()
     targets = registration_targets(setup, data.models, data.views, displays, last)
-    aux = None
-    if setup.translator is not None and setup.registrar.config.auxiliary_weight > 0:
-        aux = xray_patches(setup.translator, displays, data.views, last)
+    aux = auxiliary_targets(setup, displays, data.views, last)
     translation_s = time.perf_counter() - t
     models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed,
                                              auxiliary_targets=aux)

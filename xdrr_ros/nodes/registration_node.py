@@ -300,11 +300,12 @@ class RegistrationNode(ManagedNode):
             if sources[label] != "initial":
                 shapes[label] = shape
             jobs[label] = ([p.patch_view() for p in patches], np.stack([p.image[1] for p in patches]), pose)
-            if all(p.xray_patch is not None for p in patches):
-                xray[label] = np.stack([p.xray_patch for p in patches])
-        warm = list(shapes)
         # the current parameters apply to every frame (changed ones take effect at the next pair)
         overrides = {k: v for k, v in vars(self._config()).items() if k != "coarse_faces"}
+        if overrides["auxiliary_weight"] > 0:   # the X-ray patches travel to the workers only when weighed
+            xray = {lb: np.stack([p.xray_patch for p in ps]) for lb, ps in pairs.items()
+                    if all(p.xray_patch is not None for p in ps)}
+        warm = list(shapes)
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         self._frames.prepare()
         job_overrides = self._warm_overrides(shapes)

@@ -115,7 +115,8 @@ class MarkerMeshes:
 
     def get(self, label, mesh, faces, shape_model=None, coefficients=()):
         """The TwoLayerMesh of ``mesh`` decimated to about ``faces`` faces, at ``coefficients`` of
-        ``shape_model`` (a model of ``mesh``; empty coefficients: as decimated)."""
+        ``shape_model`` (a model of ``mesh``; empty coefficients: as decimated; those beyond its modes are
+        dropped: the PCA's modes come in order)."""
         from ..registration.multires import decimate_two_layer
 
         held = self._latest.get(label)
@@ -127,6 +128,7 @@ class MarkerMeshes:
         u = np.asarray(coefficients, float).reshape(-1)
         if modes is None or not len(u) or not np.any(u):
             return small
+        u = u[:len(modes)]
         d = np.tensordot(u, modes[:len(u)], axes=1)                     # (2, N', 3)
         return TwoLayerMesh(small.outer + d[0], small.inner + d[1], small.faces, small.thickness)
 

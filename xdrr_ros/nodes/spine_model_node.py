@@ -323,9 +323,7 @@ class SpineModelNode(ManagedNode):
         if faces > 0:
             markers = []
             for k, m in models.items():
-                model = self._shape_models.get(k)   # the fitted shape, as many coefficients as it has modes
-                u = np.ravel(m.shape_coefficients)[:model.n_modes] if model is not None else ()
-                small = self._marker_meshes.get(k, m.mesh, faces, model, u)
+                small = self._marker_meshes.get(k, m.mesh, faces, self._shape_models.get(k), m.shape_coefficients)
                 markers.append(rc.mesh_marker(k, level_index(k), m.pose, small.outer, small.faces,
                                               1 if k in corrected else 0, header, "spine"))
             self._pubs["markers"].publish(rc.markers_to_array(markers, header, "spine"))
