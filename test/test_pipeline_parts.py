@@ -357,3 +357,27 @@ def test_xray_patches_are_the_radiograph_in_the_translators_crops():
         rows, cols = np.nonzero(patch >= patch.max() - 1e-6)     # the spot, clipped at the top of the z-score
         np.testing.assert_allclose((cols.mean(), rows.mean()), pv.project(centre), atol=1.0)
         assert np.median(patch) < 0 < patch.max()         # bone bright: the spot above the mean, the rest below
+
+
+def test_auxiliary_targets_only_when_the_registrar_weighs_them():
+    """The pipeline's and the update's X-ray targets: None without a translator (oracle targets) or at weight
+    0; with both, each model's X-ray patches (:func:`xray_patches`)."""
+    from types import SimpleNamespace
+
+    from xdrr_ros.evaluation.pipeline import auxiliary_targets, xray_patches
+    from xdrr_ros.phantom.models import ct_vertebra_models
+    from xdrr_ros.translation.translator import Translator
+
+    models = {"T8": ct_vertebra_models()["T8"]}
+    views = dict(zip(("pa", "lat"), ap_lat_views(512, 300.0, isocentre=models["T8"].pose[:3, 3])))
+    displays = {n: np.random.default_rng(4).random((512, 512)).astype(np.float32) for n in views}
+    translator = Translator()
+
+    def setup(tr, weight):
+        return SimpleNamespace(translator=tr, registrar=SimpleNamespace(config=RegistrationConfig(
+            auxiliary_weight=weight)))
+
+    assert auxiliary_targets(setup(None, 2.0), displays, views, models) is None
+    assert auxiliary_targets(setup(translator, 0.0), displays, views, models) is None
+    got = auxiliary_targets(setup(translator, 2.0), displays, views, models)
+    np.testing.assert_array_equal(got["T8"], xray_patches(translator, displays, views, models)["T8"])
