@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 from xdrr_msgs.msg import VertebraModelArray
 
 from xdrr_ros.nodes.mcap_bag import BagWriter, full_definition
+from xdrr_ros.nodes.mcap_intact import BagError
 from xdrr_ros.nodes.mcap_replay import McapReplay
 from xdrr_ros.nodes.qos import latched_qos, result_qos
 
@@ -193,6 +194,75 @@ def test_replay_timing_qos_and_clock(rclpy_context, timed_bag, rate, offset, exp
     # the replay's publication times (log time -> steady time), each before the message's arrival
     sent = [replay.sent_at[("/replay/poses", 5_000_000_000 + i * 100_000_000)] for i in range(10 - expected, 10)]
     assert all(s <= t for s, (t, _) in zip(sent, arrivals)) and abs(np.median(np.diff(sent)) - 0.1 / rate) < 0.03
+
+
+def _old_definition(type_name, dropped_field):
+    """``type_name``'s schema as an older release would have recorded it: one field line fewer, no comments."""
+    lines = [line.split("#", 1)[0].rstrip() for line in full_definition(type_name).splitlines()]
+    assert any(line.split()[1:2] == [dropped_field] for line in lines if line.strip())
+    return "\n".join(line for line in lines if line.split()[1:2] != [dropped_field]).encode()
+
+
+def test_replay_skips_topics_it_cannot_decode(rclpy_context, tmp_path):
+    """A recording made with an older DrrPatch (before its ``xray_patch`` field) or with a type not installed
+    here: those topics are skipped with their reason (type hash, or the schema where no hash was recorded),
+    nothing is published on them, and the rest plays; same fields with other comments still play."""
+    import rclpy
+    from xdrr_msgs.msg import DrrPatchArray
+
+    patches, models = "xdrr_msgs/msg/DrrPatchArray", "xdrr_msgs/msg/VertebraModelArray"
+    w = BagWriter(tmp_path / "old", compression="none")
+    w.add_topic("/replay/poses", "geometry_msgs/msg/PoseArray", [result_qos()])
+    w.add_recorded_topic("/old/patches", patches, _old_definition(patches, "xray_patch"),
+                         {"topic_type_hash": "RIHS01_" + "0" * 64})
+    w.add_recorded_topic("/old/patches_no_hash", patches, _old_definition(patches, "xray_patch"), {})
+    bare = "\n".join(line.split("#", 1)[0] for line in full_definition(models).splitlines())
+    w.add_recorded_topic("/models_no_hash", models, bare.encode(), {})
+    w.add_recorded_topic("/unknown", "nonexistent_msgs/msg/Thing", b"int32 x\n", {})
+    t0 = 5_000_000_000
+    for i in range(3):
+        w.write("/replay/poses", serialize_message(pose_array(i)), t0 + i * 100_000_000)
+        for topic in ("/old/patches", "/old/patches_no_hash"):
+            w.write(topic, serialize_message(DrrPatchArray()), t0 + i * 100_000_000)
+    w.write("/models_no_hash", serialize_message(VertebraModelArray()), t0)
+    w.write("/unknown", b"\0\1\0\0\0\0\0\0", t0)
+    w.close()
+
+    sink = rclpy.create_node("replay_sink", context=rclpy_context)
+    got = {"poses": [], "models": [], "patches": []}
+    sink.create_subscription(PoseArray, "/replay/poses", got["poses"].append, result_qos())
+    sink.create_subscription(VertebraModelArray, "/models_no_hash", got["models"].append, result_qos())
+    for topic in ("/old/patches", "/old/patches_no_hash"):
+        sink.create_subscription(DrrPatchArray, topic, got["patches"].append, result_qos())
+    replay = McapReplay(context=rclpy_context, parameter_overrides=[
+        Parameter("bag", value=str(tmp_path / "old")), Parameter("delay", value=1.0), Parameter("clock", value=False)])
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(sink)
+    ex.add_node(replay)
+    try:
+        assert spin_until(ex, lambda: replay.finished.is_set() and len(got["poses"]) == 3 and got["models"], 20.0)
+        spin_until(ex, lambda: False, 0.3)
+    finally:
+        replay.close()
+        ex.shutdown()
+        replay.destroy_node()
+        sink.destroy_node()
+    assert set(replay.skipped) == {"/old/patches", "/old/patches_no_hash", "/unknown"}
+    assert "type hash RIHS01_000" in replay.skipped["/old/patches"]
+    assert "schema differs" in replay.skipped["/old/patches_no_hash"]
+    assert "not installed" in replay.skipped["/unknown"]
+    assert got["patches"] == [] and replay.published == 4
+
+
+def test_replay_with_no_decodable_topic_is_a_bag_error(rclpy_context, tmp_path):
+    patches = "xdrr_msgs/msg/DrrPatchArray"
+    w = BagWriter(tmp_path / "old", compression="none")
+    w.add_recorded_topic("/old/patches", patches, _old_definition(patches, "xray_patch"),
+                         {"topic_type_hash": "RIHS01_" + "0" * 64})
+    w.write("/old/patches", b"\0\1\0\0\0\0\0\0", 5_000_000_000)
+    w.close()
+    with pytest.raises(BagError, match="no topic can be replayed here.*/old/patches: recorded with another"):
+        McapReplay(context=rclpy_context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "old"))])
 
 
 def test_bundled_bag_replayed_and_rerecorded_across_processes(tmp_path):

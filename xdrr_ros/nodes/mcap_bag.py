@@ -99,6 +99,44 @@ def type_hash(type_name) -> str:
     return next(h["hash_string"] for h in data["type_hashes"] if h["type_name"] == want)
 
 
+def _sections(definition: str) -> dict:
+    """A ros2msg schema text -> {section name: its field and constant lines, comments and spacing dropped}
+    (the root section is named ``""``)."""
+    sections, name = {"": []}, ""
+    for line in definition.splitlines():
+        if line.startswith("=" * 10):
+            continue
+        if line.startswith("MSG: "):
+            name = line[5:].strip().replace("/msg/", "/")
+            sections[name] = []
+            continue
+        line = " ".join(line.split("#", 1)[0].split())
+        if line:
+            sections[name].append(line)
+    return sections
+
+
+def definition_mismatch(type_name: str, definition: bytes, metadata: dict) -> str | None:
+    """Why messages recorded as ``type_name`` cannot be replayed as the installed type, or None if they can.
+
+    A channel's recorded ``topic_type_hash`` (RIHS01) is compared with the installed type's; a bag without one
+    (rosbag2 before Iron) has its ros2msg schema compared field by field (comments and spacing ignored). The
+    CDR bytes of a changed definition do not decode as the installed type: subscribers would drop them
+    silently, or read wrong values where the layouts happen to align."""
+    try:
+        installed = type_hash(type_name)
+    except (FileNotFoundError, StopIteration, ValueError, KeyError) as e:
+        return f"type {type_name} is not installed ({e})"
+    recorded = metadata.get("topic_type_hash", "")
+    if recorded:
+        return None if recorded == installed else (f"recorded with another definition of {type_name} "
+                                                   f"(type hash {recorded}, installed {installed})")
+    text = definition.decode("utf-8", "replace")
+    if _sections(text) == _sections(full_definition(type_name)):
+        return None
+    return f"recorded with another definition of {type_name} (its schema differs from the installed .msg files)"
+
+
 def _duration(d):
     ns = int(getattr(d, "nanoseconds", 0))
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}

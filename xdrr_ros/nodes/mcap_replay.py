@@ -9,7 +9,10 @@ count); a file with no readable channel (not an MCAP, damaged from the start) is
 
 One publisher per channel, with the first offered QoS profile stored in the channel metadata (RELIABLE /
 TRANSIENT_LOCAL kept: latched topics such as the initial models stay latched); the recorded serialized
-bytes are published as they are. Messages go out in ``log_time`` order, paced by a steady clock:
+bytes are published as they are. A channel whose type is not installed, or was recorded with another
+definition of it (type hash, else schema; :func:`.mcap_bag.definition_mismatch`), is not replayed: an ERROR
+names the topic and why (``skipped``), the other topics play; a bag with no replayable topic is a
+:class:`BagError`. Messages go out in ``log_time`` order, paced by a steady clock:
 bag time ``t`` is published at ``(t - start - start_offset) / rate`` after the start (``rate`` 2 = twice as
 fast); ``loop`` starts again at the end. ``/clock`` (``rosgraph_msgs/Clock``) carries the bag time, at every
 message and every ``clock_period`` seconds, for ``use_sim_time`` consumers. Publishing runs in its own
@@ -34,7 +37,7 @@ from rosgraph_msgs.msg import Clock
 
 from .. import cli_args as check
 from . import discovery
-from .mcap_bag import bag_file, qos_from_dicts
+from .mcap_bag import bag_file, definition_mismatch, qos_from_dicts
 from .mcap_intact import BagError, IntactReader
 from .mcap_recorder import message_class
 from .node_base import declare, run_node
@@ -73,6 +76,7 @@ class McapReplay(Node):
         self._stop = threading.Event()
         self._bag_time = None
         self._pubs = {}
+        self.skipped = {}   # topic -> why it is not replayed (type not installed, or another definition)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10) if self.get_parameter("clock").value else None
         if self._clock_pub is not None:
             self.create_timer(float(self.get_parameter("clock_period").value), self._publish_clock)
@@ -97,8 +101,21 @@ class McapReplay(Node):
             if only and ch.topic not in only:
                 continue
             schema = self._schemas[ch.schema_id]
-            self._pubs[ch.id] = self.create_publisher(message_class(schema.name), ch.topic, _channel_qos(ch))
-        self.get_logger().info(f"replaying {self.path}: {len(self._pubs)} topics")
+            reason = definition_mismatch(schema.name, schema.data, ch.metadata)
+            try:
+                cls = message_class(schema.name) if reason is None else None
+            except (ImportError, AttributeError, ValueError) as e:
+                reason = f"type {schema.name} has no Python class here ({e})"
+            if reason is not None:
+                self.skipped[ch.topic] = reason
+                self.get_logger().error(f"not replaying {ch.topic}: {reason}")
+                continue
+            self._pubs[ch.id] = self.create_publisher(cls, ch.topic, _channel_qos(ch))
+        if not self._pubs:
+            raise BagError(f"{self.path}: no topic can be replayed here ({len(self.skipped)} skipped: "
+                           f"{'; '.join(f'{t}: {r}' for t, r in self.skipped.items())})")
+        skipped = f", {len(self.skipped)} skipped" if self.skipped else ""
+        self.get_logger().info(f"replaying {self.path}: {len(self._pubs)} topics{skipped}")
 
     def _messages(self):
         """(channel, message) in log-time order from a sound file (its CRCs checked by :meth:`_check_file`),
