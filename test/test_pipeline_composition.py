@@ -157,18 +157,29 @@ def test_session_command_on_a_small_bag(tmp_path, tiny_weights, capsys):  # noqa
 
 
 def test_session_as_separate_processes(tmp_path, tiny_weights, capsys):  # noqa: F811
-    """``xdrr session --processes``: the translator and registration nodes as their own processes."""
+    """``xdrr session --processes --xray-weight 2``: the translator and registration nodes as their own
+    processes, the X-ray patch carried with every DRR patch and used as every vertebra's second target."""
     import json
+
+    from test_mcap import read_with_rosbags
 
     from xdrr_ros.cli import main
 
     write_session(tmp_path / "bag", 256)
     rc = main(["session", "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "run"), "--processes",
-               "--weights-dir", str(tiny_weights), "--timeout", "60"])
+               "--weights-dir", str(tiny_weights), "--timeout", "60", "--xray-weight", "2"])
     out = capsys.readouterr().out
     assert rc == 0, out + (tmp_path / "run" / "registration_node.log").read_text()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert [r["level"] for r in summary["pairs"][0]["rows"]] == list(LEVELS)
+    recorded = read_with_rosbags(tmp_path / "run" / "bag")
+    patches = [p for t, _, _, m in recorded if t == "/xdrr/drr_patches" for p in m.patches]
+    assert patches and all(p.xray_patch.encoding == "32FC1" and p.xray_patch.width == p.image.width
+                           for p in patches)
+    frames = [s for t, _, _, m in recorded if t == "/diagnostics" for s in m.status
+              if s.name.endswith(": registration")]
+    used = [v.value for s in frames for v in s.values if v.key == "with_xray_target"]
+    assert used and sorted(used[-1].split()) == sorted(LEVELS)
 
 
 def test_session_monitor_takes_each_pairs_own_ground_truth(rclpy_context):

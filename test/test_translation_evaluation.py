@@ -65,3 +65,35 @@ def test_table3_statuses_are_the_registration_nodes():
     assert cfg.seed == 4 and cfg.mode == "rigid"
     assert cfg.calibration.score_threshold == load_calibration().score_threshold
     assert cfg.calibration.applies_to("NCC", "rigid") and not cfg.calibration.applies_to("NGI", "rigid")
+
+
+def test_table3_targets_combined_is_the_translated_target_with_the_xray_patch_beside_it():
+    """``combined`` registers onto the translated middle channel with the X-ray patch (the translator's own
+    crop of the radiograph) as the auxiliary target; ``xray`` and ``translated`` carry none."""
+    from types import SimpleNamespace
+
+    from xdrr_ros.evaluation.target_comparison import _targets
+    from xdrr_ros.geometry.projection import ProjectionModel
+
+    class Stub:
+        size = 8
+
+        def translate(self, display, name, view, initial, uncertainty_passes, labels):
+            image = np.stack([np.full((8, 8), c + display[0, 0]) for c in (10.0, 20.0, 30.0)])
+            return {labels[0]: SimpleNamespace(a=np.eye(3) * display[0, 0], image=image, uncertainty=None)}
+
+        def xray_patch(self, display, a):
+            return np.full((8, 8), -display[0, 0])
+
+    p = np.hstack([np.eye(3), np.zeros((3, 1))])
+    views = {"pa": ProjectionModel(p, 16, 16), "lat": ProjectionModel(p, 16, 16)}
+    displays = {"pa": np.full((16, 16), 1.0), "lat": np.full((16, 16), 2.0)}
+    cases = _targets(Stub(), displays, views, "T8", {}, 0)
+    middle, xray = np.stack([np.full((8, 8), 21.0), np.full((8, 8), 22.0)]), -np.stack([np.ones((8, 8)),
+                                                                                        2 * np.ones((8, 8))])
+    for name, (images, aux) in {"xray": (xray, None), "translated": (middle, None),
+                                "combined": (middle, xray)}.items():
+        pviews, got, weights, got_aux = cases[name]
+        np.testing.assert_array_equal(got, images)
+        assert weights is None and (got_aux is None if aux is None else np.array_equal(got_aux, aux))
+        np.testing.assert_array_equal(pviews[1].p, 2.0 * p)          # each view through its own crop
