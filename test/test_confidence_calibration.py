@@ -203,47 +203,61 @@ def test_the_pipeline_has_its_own_non_rigid_calibration():
 def test_faults_change_the_target_as_documented():
     rng = np.random.default_rng(0)
     images = rng.uniform(0, 10, (2, 8, 8)).astype(np.float32)
-    views = ["pa", "lat"]
-    assert fd.faulty_target("none", views, images, rng)[1] is images
-    np.testing.assert_array_equal(fd.faulty_target("wrong_view", views, images, rng)[1], images[::-1])
-    assert not fd.faulty_target("blank", views, images, rng)[1].any()
-    sat = fd.faulty_target("saturated", views, images, rng)[1]
+    xray = -images
+    crop = (["pa", "lat"], images, xray)
+    assert fd.faulty_target("none", crop, rng) is crop
+    _, swapped, swapped_xray = fd.faulty_target("wrong_view", crop, rng)
+    np.testing.assert_array_equal(swapped, images[::-1])
+    np.testing.assert_array_equal(swapped_xray, xray[::-1])      # the views' radiographs are swapped too
+    assert not fd.faulty_target("blank", crop, rng)[1].any()
+    sat = fd.faulty_target("saturated", crop, rng)[1]
     np.testing.assert_allclose(sat.max(axis=(1, 2)), 0.4 * images.max(axis=(1, 2)), rtol=1e-6)
-    noisy = fd.faulty_target("noise", views, images, rng)[1]
+    noisy = fd.faulty_target("noise", crop, rng)[1]
     assert 0.7 < (noisy - images).std() / images.std() < 1.3
-    assert fd.faulty_target("wrong_vertebra", views, images, rng, neighbour=("n", 1))[1] == 1
-    other = images + 100.0
-    shifted = fd.faulty_target("shifted_10mm", views, images, rng, shifted=("s", other))[1]
+    for fault in ("blank", "saturated", "noise"):      # faults of the translated target: the X-ray patch stays
+        assert fd.faulty_target(fault, crop, rng)[2] is xray
+    neighbour, other = ("n", 1, 2), images + 100.0
+    assert fd.faulty_target("wrong_vertebra", crop, rng, neighbour=neighbour) is neighbour
+    moved = ("s", other, other - 50.0)
+    views, shifted, shifted_xray = fd.faulty_target("shifted_10mm", crop, rng, shifted=moved)
+    assert views == ["pa", "lat"]                          # the unshifted crop's geometry
     np.testing.assert_array_equal(shifted[0], other[0])  # the first view's patch is the shifted crop's
     np.testing.assert_array_equal(shifted[1], images[1])
+    np.testing.assert_array_equal(shifted_xray, np.stack([other[0] - 50.0, xray[1]]))
+    assert fd.faulty_target("initial_10mm", crop, rng, shifted=moved) is moved
     with pytest.raises(ValueError):
-        fd.faulty_target("gremlins", views, images, rng)
+        fd.faulty_target("gremlins", crop, rng)
 
 
 def test_fault_inputs_crop_only_what_the_faults_need_and_deliver_them():
-    """``_fault_inputs`` crops the neighbour and the 10 mm-shifted model only when their fault is asked for, and
+    """``_fault_inputs`` crops the neighbour and the 10 mm-shifted models only when a fault asks for them, and
     ``with_fault`` hands each fault its own crop (the neighbour's for wrong_vertebra, the shifted one's first view
-    for shifted_10mm)."""
+    for shifted_10mm, all of it for initial_10mm, whose registration starts at the shifted model)."""
     from dataclasses import dataclass
 
     @dataclass
     class Model:
         pose: np.ndarray
 
-    def crop(model, truth):
-        z = float(model.pose[2, 3])
-        return [truth, z], np.full((2, 2, 2), z, np.float32)
+    def crop(models, label):
+        z = float(models[label].pose[2, 3])
+        return [label, z], np.full((2, 2, 2), z, np.float32), None
 
     rng = np.random.default_rng(0)
     init, near = Model(np.eye(4)), Model(np.eye(4))
     near.pose[2, 3] = 30.0
-    none_only = fd._fault_inputs(crop, init, "gt", near, "other", ["none"])
+    moved = fd._shifted(init, fd.SHIFT_MM)
+    args = (({"T8": init}, "T8"), ({"T7": near}, "T7"), ({"T8": moved}, "T8"))
+    none_only = fd._fault_inputs(crop, ["none"], *args)
     assert none_only.neighbour is None and none_only.shifted is None
-    inputs = fd._fault_inputs(crop, init, "gt", near, "other", ["wrong_vertebra", "shifted_10mm"])
-    views, images = inputs.with_fault("wrong_vertebra", rng)
-    assert views == ["other", 30.0] and np.all(images == 30.0)
-    views, images = inputs.with_fault("shifted_10mm", rng)
-    assert views == ["gt", 0.0] and np.all(images[0] == fd.SHIFT_MM) and np.all(images[1] == 0.0)
+    inputs = fd._fault_inputs(crop, ["wrong_vertebra", "initial_10mm"], *args)
+    views, images, _ = inputs.with_fault("wrong_vertebra", rng)
+    assert views == ["T7", 30.0] and np.all(images == 30.0)
+    views, images, _ = inputs.with_fault("shifted_10mm", rng)
+    assert views == ["T8", 0.0] and np.all(images[0] == fd.SHIFT_MM) and np.all(images[1] == 0.0)
+    views, images, _ = inputs.with_fault("initial_10mm", rng)
+    assert views == ["T8", fd.SHIFT_MM] and np.all(images == fd.SHIFT_MM)
+    assert fd._start("initial_10mm", init, moved)[2, 3] == fd.SHIFT_MM and fd._start("none", init, moved)[2, 3] == 0
 
 
 def test_rates_count_detections_and_false_alarms():

@@ -5,24 +5,33 @@ Cases, per registration mode (a calibration holds for the fits it was fitted on)
 
 - ``rigid`` (:func:`run_cases`): for every phantom variant (never a training variant), level and seeded start
   (U[-5, 5] mm, U[-10, 10] deg per axis, as Table III) the variant's ground-truth mesh is registered rigidly
-  with NCC (the rigid experiment isolates the target, as Table III);
+  with NCC; the crop is about the trial's initial models as Table III's (the level's mean shape at the start,
+  its neighbours' displaced, :func:`~.target_comparison.trial_initial_models`: a prior-guided translator's
+  priors);
 - ``nonrigid`` (:func:`run_pipeline_cases`): the pipeline's fits (Table IV set-up, :mod:`.pipeline`): per
   variant and trial (its own simulated body-centre detections) every level's mean shape from the initial
   spine, registered non-rigidly (pose, scale, shape modes) with NCC;
 
-onto the target of a *condition* — ``translated`` (the translator's middle channel, the product path) or
-``oracle`` (the ground-truth DRR of the crop: what a perfect translator would give) — as it is, or with one
-of the :data:`FAULTS` injected:
+both with the X-ray patch as the second target per view when ``xray_weight`` > 0 (as the pipeline and the
+registration node register), onto the target of a *condition* -- ``translated`` (the translator's middle
+channel, the product path) or ``oracle`` (the ground-truth DRR of the crop: what a perfect translator would
+give) -- as it is, or with one of the :data:`FAULTS` injected:
 
-- ``wrong_vertebra``: the patch pair of the cranial neighbour (caudal for the first level) delivered under
-  this vertebra's label (its own crop geometry);
-- ``shifted_10mm``: the first view's patch cropped about the model moved 10 mm cranially (the vertebra
-  itself stays), delivered with the unshifted crop's geometry (one view's patch transform off by 10 mm; a
-  shift of both views alike would be a consistent pose 10 mm away, which no image measure can tell);
+- ``wrong_vertebra``: the patch pair of the cranial neighbour (caudal for the first level), X-ray patches too,
+  delivered under this vertebra's label (its own crop geometry);
+- ``shifted_10mm``: the first view's patches cropped about the initial models moved 10 mm cranially (the
+  vertebra itself stays), delivered with the unshifted crop's geometry (one view's patch transform off by
+  10 mm; a shift of both views alike would be a consistent pose 10 mm away, which no image measure can tell);
 - ``noise``: Gaussian noise with the SD of the target added (seeded);
 - ``saturated``: the target clipped at 40 % of its maximum (a saturated detector);
 - ``blank``: an all-zero target;
-- ``wrong_view``: the two views' targets swapped.
+- ``wrong_view``: the two views' targets (and X-ray patches) swapped;
+- ``initial_10mm``: the initial models (the vertebra's and its neighbours') 10 mm cranial of where the
+  detections put them: the crops, a prior-guided translator's priors and the registration's start all about
+  them (a detection half a vertebra off; the vertebra itself stays).
+
+``noise``, ``saturated`` and ``blank`` are faults of the translated target: the X-ray patch beside it stays
+as it is.
 
 Truth: a fit is *good* when its landmark RMS is below 2 mm (:data:`~.errors.SUCCESS_MM`), whatever was
 injected. A fit is *flagged* when its status is not OK. Detection rate = flagged bad / bad; false-alarm rate =
@@ -39,20 +48,24 @@ from ..registration.calibration import result_features
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
 CONDITIONS = ("translated", "oracle")
-FAULTS = ("none", "wrong_vertebra", "shifted_10mm", "noise", "saturated", "blank", "wrong_view")
+FAULTS = ("none", "wrong_vertebra", "shifted_10mm", "noise", "saturated", "blank", "wrong_view", "initial_10mm")
+SHIFTED_FAULTS = {"shifted_10mm", "initial_10mm"}   # the faults drawn from the crops about the shifted models
 SHIFT_MM = 10.0
 
 
-def _crop_targets(condition, translator, oracle, displays, views, model, truth):
-    """(patch views, targets (2, S, S)) of ``condition`` for the translator's crop about ``model`` (the oracle
-    DRR of ``truth`` rendered with ``oracle``)."""
-    from .pipeline import oracle_targets, translated_targets
+def _crops(condition, translator, oracle, displays, views, models, truth, labels, xray):
+    """{label: (patch views, targets (V, S, S), X-ray patches (V, S, S) or None)} of ``condition`` for the
+    translator's crops about ``models`` (the ``labels``' initial models and their neighbours'); the oracle
+    DRRs of ``truth`` ({label: ground truth}) rendered with ``oracle``; the X-ray patches when ``xray``."""
+    from .pipeline import oracle_targets, translated_targets, xray_patches
 
-    one = {model.label: model}
+    chosen = {lv: models[lv] for lv in labels}
     if condition == "translated":
-        return translated_targets(translator, displays, views, one)[model.label]
-    return oracle_targets({model.label: truth}, views, one, translator.size, translator.crop_transform,
-                          oracle)[model.label]
+        targets = translated_targets(translator, displays, views, models, list(labels))
+    else:
+        targets = oracle_targets(truth, views, chosen, translator.size, translator.crop_transform, oracle)
+    aux = xray_patches(translator, displays, views, chosen) if xray else {}
+    return {lv: (*targets[lv], aux.get(lv)) for lv in labels}
 
 
 def _neighbour(order, level):
@@ -62,25 +75,23 @@ def _neighbour(order, level):
 
 
 class FaultInputs(NamedTuple):
-    """What :func:`faulty_target` draws from: the patch views and targets of the true crop, the (views,
-    targets) of the neighbour's crop and of the shifted crop (None unless their fault is asked for)."""
+    """What :func:`faulty_target` draws from, each (patch views, targets, X-ray patches or None): the true
+    crop, the neighbour's crop and the crop about the shifted models (None unless their fault is asked for)."""
 
-    pviews: list
-    images: np.ndarray
+    crop: tuple
     neighbour: tuple | None
     shifted: tuple | None
 
     def with_fault(self, fault, rng):
         """:func:`faulty_target` of these inputs."""
-        return faulty_target(fault, self.pviews, self.images, rng, self.neighbour, self.shifted)
+        return faulty_target(fault, self.crop, rng, self.neighbour, self.shifted)
 
 
-def _fault_inputs(crop, init, gt, near, other, faults):
-    """:class:`FaultInputs` from ``crop(model, truth)`` about ``init`` (truth ``gt``), about ``near`` (the
-    neighbour ``other``) and about ``init`` moved :data:`SHIFT_MM`, the last two only when their fault is
-    asked for."""
-    return FaultInputs(*crop(init, gt), crop(near, other) if "wrong_vertebra" in faults else None,
-                       crop(_shifted(init, SHIFT_MM), gt) if "shifted_10mm" in faults else None)
+def _fault_inputs(crop, faults, own, neighbour, shifted):
+    """:class:`FaultInputs` of ``crop(models, label)`` for ``own``, and for ``neighbour`` / ``shifted`` only when
+    a fault needs them; each a (models, label) pair."""
+    return FaultInputs(crop(*own), crop(*neighbour) if "wrong_vertebra" in faults else None,
+                       crop(*shifted) if SHIFTED_FAULTS & set(faults) else None)
 
 
 def _shifted(model, mm):
@@ -92,51 +103,70 @@ def _shifted(model, mm):
     return replace(model, pose=pose)
 
 
-def faulty_target(fault, pviews, images, rng, neighbour=None, shifted=None):
-    """(patch views, targets) with ``fault`` injected (see module doc); ``neighbour`` / ``shifted``: the
-    (views, targets) of the neighbour's crop / of the shifted crop."""
+def faulty_target(fault, crop, rng, neighbour=None, shifted=None):
+    """(patch views, targets, X-ray patches or None) of ``crop`` with ``fault`` injected (see module doc);
+    ``neighbour`` / ``shifted``: the same of the neighbour's crop / of the crop about the shifted models."""
+    pviews, images, xray = crop
     if fault == "none":
-        return pviews, images
+        return crop
     if fault == "wrong_vertebra":
         return neighbour
+    if fault == "initial_10mm":
+        return shifted
     if fault == "shifted_10mm":
-        return pviews, np.stack([shifted[1][0], *images[1:]])
-    if fault == "noise":
-        return pviews, images + rng.normal(0.0, 1.0, images.shape) * images.std(axis=(1, 2), keepdims=True)
-    if fault == "saturated":
-        return pviews, np.minimum(images, 0.4 * images.max(axis=(1, 2), keepdims=True))
-    if fault == "blank":
-        return pviews, np.zeros_like(images)
+        first = (lambda a, b: None if a is None else np.stack([b[0], *a[1:]]))
+        return pviews, first(images, shifted[1]), first(xray, shifted[2])
     if fault == "wrong_view":
-        return pviews, images[::-1].copy()
-    raise ValueError(f"unknown fault {fault!r}")
+        return pviews, images[::-1].copy(), None if xray is None else xray[::-1].copy()
+    if fault == "noise":
+        images = images + rng.normal(0.0, 1.0, images.shape) * images.std(axis=(1, 2), keepdims=True)
+    elif fault == "saturated":
+        images = np.minimum(images, 0.4 * images.max(axis=(1, 2), keepdims=True))
+    elif fault == "blank":
+        images = np.zeros_like(images)
+    else:
+        raise ValueError(f"unknown fault {fault!r}")
+    return pviews, images, xray
 
 
-def _variant_cases(d, translator, oracle, registrar, levels, starts, conditions, faults, seed):
+def _start(fault, model, shifted):
+    """The registration's start: the shifted model's pose for ``initial_10mm``, else the model's."""
+    return shifted.pose if fault == "initial_10mm" else model.pose
+
+
+def _variant_cases(d, translator, oracle, registrar, levels, starts, conditions, faults, seed, templates):
     """Rows of one variant: every level x start x condition x fault (see module doc)."""
     from ..anatomy.labels import sort_cranial_to_caudal
-    from ..anatomy.vertebra import VertebraModel
     from ..geometry.pose import pose_vector_to_matrix
     from ..translation import dataset as ds
+    from .target_comparison import trial_initial_models
 
     displays = {n: ds.standard_display(d, n) for n in d.views}
     order = list(sort_cranial_to_caudal(d.models))
+    xray = registrar.config.auxiliary_weight > 0
     rows = []
     for lv in [x for x in levels if x in d.models]:
         gt = d.models[lv]
         name = f"{d.seed}/{lv}"
         registrar.add_model(name, gt.mesh, gt.landmarks_local)
-        other = d.models[_neighbour(order, lv)]
+        other = _neighbour(order, lv)
         for k, dv in enumerate(starts):
-            init = VertebraModel(lv, gt.mesh, gt.landmarks_local, gt.pose @ pose_vector_to_matrix(dv))
-            near = VertebraModel(lv, other.mesh, other.landmarks_local, other.pose @ pose_vector_to_matrix(dv))
+            prior_rng = np.random.default_rng([seed, d.seed, order.index(lv), k, 5])
+            init = trial_initial_models(lv, gt.pose @ pose_vector_to_matrix(dv), d.models, templates, prior_rng)
+            near = trial_initial_models(other, d.models[other].pose @ pose_vector_to_matrix(dv), d.models,
+                                        templates, prior_rng)
+            moved = {x: _shifted(m, SHIFT_MM) for x, m in init.items()}
             rng = np.random.default_rng([seed, d.seed, order.index(lv), k])
             for condition in conditions:
-                crop = lambda m, t: _crop_targets(condition, translator, oracle, displays, d.views, m, t)  # noqa: E731
-                inputs = _fault_inputs(crop, init, gt, near, other, faults)
+                def crop(models, label, condition=condition):
+                    return _crops(condition, translator, oracle, displays, d.views, models, d.models, [label],
+                                  xray)[label]
+
+                inputs = _fault_inputs(crop, faults, (init, lv), (near, other), (moved, lv))
                 for fault in faults:
-                    pv, tg = inputs.with_fault(fault, rng)
-                    res = registrar.register(name, pv, np.asarray(tg, np.float32), init.pose, seed=seed * 1000 + k)
+                    pv, tg, aux = inputs.with_fault(fault, rng)
+                    res = registrar.register(name, pv, np.asarray(tg, np.float32), _start(fault, init[lv], moved[lv]),
+                                             seed=seed * 1000 + k, auxiliary_targets=aux)
                     rows.append(_row(res, registrar.config, gt.landmarks_world(), d.seed, lv, k, condition, fault))
         registrar.remove_model(name)
     return rows
@@ -154,8 +184,6 @@ def _row(res, cfg, truth, variant, level, trial, condition, fault):
 def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults, seed):
     """Rows of one variant in the non-rigid set-up: every trial x condition x fault, all ``levels`` of a
     condition and fault registered in one batch (see module doc)."""
-    from dataclasses import replace
-
     from ..anatomy.labels import sort_cranial_to_caudal
     from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
     from ..translation import dataset as ds
@@ -165,34 +193,35 @@ def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults
     order = list(sort_cranial_to_caudal(d.models))
     levels = [lv for lv in (levels or setup.templates) if lv in d.models and lv in setup.templates]
     cfg = setup.registrar.config
+    xray = cfg.auxiliary_weight > 0
     rows = []
     for k in range(trials):
         trial_seed = d.seed + 7919 * k   # k = 0: the detections the pipeline itself draws for this variant
         _, initial = initial_spine(setup, {lv: d.models[lv] for lv in setup.templates}, trial_seed,
                                    DEFAULT_DETECTION_SD_MM)
+        moved = {x: _shifted(m, SHIFT_MM) for x, m in initial.items()}
+        cropped = list(dict.fromkeys([*levels, *(_neighbour(order, lv) for lv in levels)]))
         rng = np.random.default_rng([seed, d.seed, k])
         for condition in conditions:
-            def crop(m, t, condition=condition):
-                return _crop_targets(condition, setup.translator, oracle, displays, d.views, m, t)
-
-            inputs = {}
-            for lv in levels:
-                other = _neighbour(order, lv)
-                inputs[lv] = _fault_inputs(crop, initial[lv], d.models[lv], replace(initial[other], label=lv),
-                                           d.models[other], faults)
+            own = _crops(condition, setup.translator, oracle, displays, d.views, initial, d.models, cropped, xray)
+            shifted = (_crops(condition, setup.translator, oracle, displays, d.views, moved, d.models, levels, xray)
+                       if SHIFTED_FAULTS & set(faults) else {})
+            inputs = {lv: FaultInputs(own[lv], own[_neighbour(order, lv)], shifted.get(lv)) for lv in levels}
             for fault in faults:
-                tasks = []
+                tasks, per_task = [], {}
                 for lv in levels:
-                    pv, tg = inputs[lv].with_fault(fault, rng)
-                    tasks.append((lv, pv, np.asarray(tg, np.float32), initial[lv].pose))
-                results = setup.registrar.register_all(tasks, seed=trial_seed)
+                    pv, tg, aux = inputs[lv].with_fault(fault, rng)
+                    tasks.append((lv, pv, np.asarray(tg, np.float32), _start(fault, initial[lv], moved[lv])))
+                    if aux is not None:
+                        per_task[lv] = {"auxiliary_targets": aux}
+                results = setup.registrar.register_all(tasks, per_task, seed=trial_seed)
                 rows += [_row(results[lv], cfg, d.models[lv].landmarks_world(), d.seed, lv, k, condition, fault)
                          for lv in levels]
     return rows
 
 
 def run_pipeline_cases(seeds, levels, trials, seed, translator, workers=1, conditions=CONDITIONS, faults=FAULTS,
-                       progress=print):
+                       progress=print, xray_weight=0.0):
     """Rows for every variant seed in the non-rigid set-up (see module doc) with ``translator`` (as
     :func:`run_cases`), ``levels`` None: every level of the spine; the pipeline's registration
     (:func:`~xdrr_ros.evaluation.pipeline.build_setup`, NCC, no restarts, no calibration: the raw rule) over
@@ -203,7 +232,8 @@ def run_pipeline_cases(seeds, levels, trials, seed, translator, workers=1, condi
     from ..translation import dataset as ds
     from .pipeline import build_setup, pipeline_config
 
-    setup = replace(build_setup(pipeline_config(calibrated=False, seed=seed), workers=workers, targets="oracle"),
+    setup = replace(build_setup(pipeline_config(calibrated=False, seed=seed, auxiliary_weight=xray_weight),
+                                workers=workers, targets="oracle"),
                     translator=translator)
     oracle = MeshDRRRenderer()
     rows = []
@@ -216,19 +246,22 @@ def run_pipeline_cases(seeds, levels, trials, seed, translator, workers=1, condi
     return rows
 
 
-def run_cases(seeds, levels, trials, seed, translator, conditions=CONDITIONS, faults=FAULTS, progress=print):
+def run_cases(seeds, levels, trials, seed, translator, conditions=CONDITIONS, faults=FAULTS, progress=print,
+              xray_weight=0.0):
     """Rows for every variant seed (see module doc) with ``translator`` (a loaded
     :class:`~xdrr_ros.translation.translator.Translator`); registration without calibration (the raw rule)."""
     from ..drr.renderer import MeshDRRRenderer
+    from ..phantom.models import ct_vertebra_models
     from ..registration import RegistrationConfig, VertebraRegistrar
     from ..translation import dataset as ds
 
     oracle = MeshDRRRenderer()
-    registrar = VertebraRegistrar(RegistrationConfig(seed=seed))
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, auxiliary_weight=xray_weight))
     starts = random_starts(trials, seed)
+    templates = ct_vertebra_models()
     rows = []
     for d in ds.load_variants(seeds):
-        rows += _variant_cases(d, translator, oracle, registrar, levels, starts, conditions, faults, seed)
+        rows += _variant_cases(d, translator, oracle, registrar, levels, starts, conditions, faults, seed, templates)
         progress(f"variant {d.seed}: {len(rows)} cases")
     return rows
 

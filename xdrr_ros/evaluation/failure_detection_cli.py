@@ -44,6 +44,9 @@ def add_arguments(parser):
                              "one draw of the body-centre detections)")
     parser.add_argument("--workers", type=check.integer(1, 64), default=None,
                         help="registration worker processes of --mode nonrigid (default: one per CPU)")
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+                        help="the X-ray patch as each fit's second target, with this weight (as the pipeline's "
+                             "--xray-weight; default 0: none)")
     parser.add_argument("--max-false-ok", type=check.real(0.0, 0.5), default=0.0,
                         help="share of bad calibration fits allowed to be OK (default 0: none)")
     parser.add_argument("--json", type=check.output_file, required=True, help="output JSON path")
@@ -89,19 +92,24 @@ def _run_cases(args):
     translator = Translator()
     if args.mode == "rigid":
         levels = levels or list(DEFAULT_LEVELS)
-        cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator)
-        test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator)
+        cal_rows = fd.run_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator,
+                                xray_weight=args.xray_weight)
+        test_rows = fd.run_cases(test_seeds, levels, args.trials, args.seed, translator, xray_weight=args.xray_weight)
     else:
         workers = args.workers or default_workers()
-        cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator, workers)
-        test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, translator, workers)
-    named = ("seed", "calibration_seed", "variants", "trials", "levels", "mode", "max_false_ok")
+        cal_rows = fd.run_pipeline_cases(cal_seeds, levels, args.trials, args.calibration_seed, translator, workers,
+                                         xray_weight=args.xray_weight)
+        test_rows = fd.run_pipeline_cases(test_seeds, levels, args.trials, args.seed, translator, workers,
+                                          xray_weight=args.xray_weight)
+    named = ("seed", "calibration_seed", "variants", "trials", "levels", "mode", "xray_weight", "max_false_ok")
     provenance = {"command": "xdrr evaluate failures " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if v is not None and k in named),
         "calibration_variants": list(cal_seeds), "test_variants": list(test_seeds),
         "levels": list(dict.fromkeys(r["level"] for r in cal_rows)),
         "translator_weights_exported": {v: translator.metadata[v].get("exported") for v in translator.metadata},
-        "date": datetime.date.today().isoformat(), "registered_model": REGISTERED_MODEL[args.mode]}
+        "date": datetime.date.today().isoformat(), "registered_model": REGISTERED_MODEL[args.mode],
+        "xray_weight": args.xray_weight, "translator_prior_input": any(
+            translator.metadata[v].get("prior_input", False) for v in translator.metadata)}
     return cal_rows, test_rows, provenance
 
 

@@ -116,12 +116,13 @@ def oracle_targets(truth, views, initial, size, crop_transform=None, renderer=No
     return out
 
 
-def translated_targets(translator, displays, views, initial):
-    """{level: (patch views, middle channels (V, S, S))} from the translator."""
+def translated_targets(translator, displays, views, initial, labels=None):
+    """{level: (patch views, middle channels (V, S, S))} from the translator, of ``labels`` (default: every
+    level of ``initial``; the others are then only a prior-guided translator's neighbours)."""
     size = translator.size
-    tr = {n: translator.translate(displays[n], n, views[n], initial) for n in VIEW_NAMES}
+    tr = {n: translator.translate(displays[n], n, views[n], initial, labels=labels) for n in VIEW_NAMES}
     return {lv: ([views[n].with_patch_transform(tr[n][lv].a, size, size) for n in VIEW_NAMES],
-                 np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in initial}
+                 np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in (labels or initial)}
 
 
 def xray_patches(translator, displays, views, models):
