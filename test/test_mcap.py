@@ -196,6 +196,22 @@ def test_replay_timing_qos_and_clock(rclpy_context, timed_bag, rate, offset, exp
     assert all(s <= t for s, (t, _) in zip(sent, arrivals)) and abs(np.median(np.diff(sent)) - 0.1 / rate) < 0.03
 
 
+def play_to_end(context, sink, replay, done, timeout=20.0):
+    """Spin ``sink`` and ``replay`` until the replay has finished and ``done()`` (asserted within ``timeout``
+    s), then 0.3 s more for the last deliveries; both nodes are destroyed after."""
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(sink)
+    ex.add_node(replay)
+    try:
+        assert spin_until(ex, lambda: replay.finished.is_set() and done(), timeout)
+        spin_until(ex, lambda: False, 0.3)
+    finally:
+        replay.close()
+        ex.shutdown()
+        replay.destroy_node()
+        sink.destroy_node()
+
+
 def _old_definition(type_name, dropped_field):
     """``type_name``'s schema as an older release would have recorded it: one field line fewer, no comments."""
     lines = [line.split("#", 1)[0].rstrip() for line in full_definition(type_name).splitlines()]
@@ -236,17 +252,7 @@ def test_replay_skips_topics_it_cannot_decode(rclpy_context, tmp_path):
         sink.create_subscription(DrrPatchArray, topic, got["patches"].append, result_qos())
     replay = McapReplay(context=rclpy_context, parameter_overrides=[
         Parameter("bag", value=str(tmp_path / "old")), Parameter("delay", value=1.0), Parameter("clock", value=False)])
-    ex = SingleThreadedExecutor(context=rclpy_context)
-    ex.add_node(sink)
-    ex.add_node(replay)
-    try:
-        assert spin_until(ex, lambda: replay.finished.is_set() and len(got["poses"]) == 3 and got["models"], 20.0)
-        spin_until(ex, lambda: False, 0.3)
-    finally:
-        replay.close()
-        ex.shutdown()
-        replay.destroy_node()
-        sink.destroy_node()
+    play_to_end(rclpy_context, sink, replay, lambda: len(got["poses"]) == 3 and got["models"])
     assert set(replay.skipped) == {"/old/patches", "/old/patches_no_hash", "/unknown"}
     assert "type hash RIHS01_000" in replay.skipped["/old/patches"]
     assert "schema differs" in replay.skipped["/old/patches_no_hash"]

@@ -25,7 +25,7 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from test_mcap import pose_array, read_with_rosbags, start_recorder, wait_subscribed
+from test_mcap import play_to_end, pose_array, read_with_rosbags, start_recorder, wait_subscribed
 
 from xdrr_ros.nodes.mcap_bag import BagWriter
 from xdrr_ros.nodes.mcap_intact import BagError, IntactReader
@@ -250,18 +250,9 @@ def test_replay_plays_the_intact_part_and_names_the_offset(tmp_path, rclpy_conte
     sink.create_subscription(PoseArray, "/faults/poses", got.append, result_qos(100))
     replay = McapReplay(context=rclpy_context, parameter_overrides=[     # 10 ms apart: no history overwritten
         Parameter("bag", value=str(bag)), Parameter("rate", value=1.0), Parameter("delay", value=1.0)])
-    ex = SingleThreadedExecutor(context=rclpy_context)
-    ex.add_node(sink)
-    ex.add_node(replay)
-    try:
-        assert replay.damage is not None and replay.damage.offset == offset
-        assert spin_until(ex, lambda: replay.finished.is_set() and len(got) >= before, 20.0)
-        spin_until(ex, lambda: False, 0.3)
-    finally:
-        replay.close()
-        ex.shutdown()
-        replay.destroy_node()
-        sink.destroy_node()
+    damage = replay.damage
+    play_to_end(rclpy_context, sink, replay, lambda: len(got) >= before)
+    assert damage is not None and damage.offset == offset
     assert [m.header.stamp.sec for m in got] == list(range(before)) and replay.published == before
     res = _cli("replay", bag, "--rate", "20", "--no-clock", "--delay", "0", "--wait-for-subscribers", "0")
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
