@@ -41,7 +41,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={"xdrr_ros.translation": ["weights/*.pt"], "xdrr_ros.registration": ["calibration.json"]},
+    package_data={"xdrr_ros.translation": ["weights/*.pt"], "xdrr_ros.registration": ["calibration*.json"]},
     ext_modules=[RASTER],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

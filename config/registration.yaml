@@ -9,7 +9,7 @@ registration_node:
     mode: "rigid"                # rigid | scale | nonrigid (the pipeline's: mean shapes + shape modes; xdrr session)
     shape_modes: 10              # nonrigid: shape modes per level (MLS + PCA of the node's mesh)
     shape_bound_sd: 1.0          # nonrigid: search bound of each shape coefficient (SDs), the pipeline's
-    xray_weight: 0.0             # NCC on gradients against DrrPatch.xray_patch, times this, added per view; 0 = off
+    xray_weight: 2.0             # NCC on gradients against DrrPatch.xray_patch, times this, added per view; 0 = off
     popsize: 10                  # CMA-ES population
     translation_range: 0.005     # m, per axis about the start
     rotation_range: 0.1745329252 # rad (10 deg), per axis about the start

@@ -10,7 +10,7 @@ translator_node:
     max_age: 5.0                 # s: messages this much older than the newest stamp are stale (dropped)
     uncertainty_passes: 0        # stochastic dropout passes for DrrPatch.uncertainty (0 = none)
     bone_bright: true            # bone is bright in the X-ray images
-    publish_xray_patch: false    # each DrrPatch also carries its X-ray patch (the registration's xray_weight)
+    publish_xray_patch: true     # each DrrPatch also carries its X-ray patch (the registration's xray_weight)
     mesh_source: "auto"          # auto | message | phantom_ct: meshes that size each vertebra's patch
     image_reliability: "reliable"  # reliable | best_effort (QoS of the X-ray subscriptions)
     threads: 0                   # torch threads (0 = default)

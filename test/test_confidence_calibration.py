@@ -10,7 +10,8 @@ from xdrr_ros.drr.synthetic import ap_lat_views
 from xdrr_ros.evaluation import failure_detection as fd
 from xdrr_ros.evaluation.synthetic import synthetic_vertebra, world_pose
 from xdrr_ros.geometry.pose import pose_vector_to_matrix
-from xdrr_ros.registration import RegistrationConfig, RegistrationStatus, add_registration_object, register
+from xdrr_ros.registration import (XRAY_WEIGHT, RegistrationConfig, RegistrationStatus, add_registration_object,
+                                   register)
 from xdrr_ros.registration.calibration import (FEATURES, SHIPPED_CALIBRATIONS, CalibrationError,
                                                ConfidenceCalibration, fit_calibration, fit_features, isotonic,
                                                load_calibration, ok_threshold, smoothed)
@@ -153,7 +154,8 @@ def test_smoothing_restores_the_ncc_of_a_correct_fit_on_a_noisy_target(scene):
 
 def test_register_applies_a_matching_calibration_only(scene):
     """A perfect fit is OK under the raw rule; a calibration that trusts nothing makes it LOW_CONFIDENCE,
-    and a calibration for another metric is not applied."""
+    and a calibration for another metric, or for fits with (without) the X-ray target, is not applied to fits
+    without (with) one."""
     m, views, r, target, init = scene
     x, good = _synthetic_fits(200, 3)
     distrust = dataclasses.replace(fit_calibration(x, good), score_threshold=1.01)
@@ -166,11 +168,20 @@ def test_register_applies_a_matching_calibration_only(scene):
     other = dataclasses.replace(distrust, metric="NGI")
     res = register(r, "v", views, target, init, RegistrationConfig(seed=1, restarts=0, calibration=other), **kw)
     assert res.status == RegistrationStatus.OK and res.confidence == raw.confidence
+    with_xray = dataclasses.replace(distrust, auxiliary_weight=2.0)
+    cfg = RegistrationConfig(seed=1, restarts=0, calibration=with_xray, auxiliary_weight=2.0)
+    assert register(r, "v", views, target, init, cfg, **kw).status == RegistrationStatus.OK   # no X-ray target
+    res = register(r, "v", views, target, init, cfg, auxiliary_targets=target, **kw)
+    assert res.status == RegistrationStatus.LOW_CONFIDENCE and "calibrated" in res.message
+    cfg = RegistrationConfig(seed=1, restarts=0, calibration=distrust, auxiliary_weight=2.0)
+    assert register(r, "v", views, target, init, cfg, auxiliary_targets=target, **kw).status == RegistrationStatus.OK
 
 
 def test_shipped_calibration_trusts_a_perfect_fit_and_not_a_wrong_one():
     cal = load_calibration()
-    assert cal.applies_to("NCC", "rigid") and SHIPPED_CALIBRATIONS["rigid"].is_file()
+    # fitted on fits with the X-ray target, as the registration node and the pipeline make them
+    assert cal.applies_to("NCC", "rigid", XRAY_WEIGHT) and not cal.applies_to("NCC", "rigid")
+    assert SHIPPED_CALIBRATIONS["rigid"].is_file()
     assert cal.provenance["test_variants"] and not set(cal.provenance["test_variants"]) & set(
         cal.provenance["calibration_variants"])
     perfect = fit_features([0.99, 0.99], [0.99, 0.99], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 5.0, 10.0)
@@ -184,8 +195,9 @@ def test_the_pipeline_has_its_own_non_rigid_calibration():
     cal = load_calibration(mode="nonrigid")
     shipped = SHIPPED_CALIBRATIONS
     assert shipped["nonrigid"].is_file() and shipped["nonrigid"] != shipped["rigid"]
-    assert cal.applies_to("NCC", "nonrigid") and not cal.applies_to("NCC", "rigid")
-    assert not load_calibration().applies_to("NCC", "nonrigid")
+    assert cal.applies_to("NCC", "nonrigid", XRAY_WEIGHT) and not cal.applies_to("NCC", "rigid", XRAY_WEIGHT)
+    assert not load_calibration().applies_to("NCC", "nonrigid", XRAY_WEIGHT)
+    assert not cal.applies_to("NCC", "nonrigid")       # fits without the X-ray target keep the raw rule
     assert "--mode nonrigid" in cal.provenance["command"] and not set(cal.provenance["test_variants"]) & set(
         cal.provenance["calibration_variants"])
     perfect = fit_features([0.99, 0.99], [0.998, 0.997], [0.5, -0.3, 0.2, 1.0, -1.0, 0.5], False, True, 6.0, 11.0)
@@ -290,6 +302,15 @@ def test_a_refit_from_stored_cases_reproduces_the_shipped_calibration(tmp_path, 
     assert refit.provenance["translator_weights_exported"] == shipped.provenance["translator_weights_exported"]
     assert refit.score_threshold == shipped.score_threshold
     np.testing.assert_array_equal(refit.knots_probability, shipped.knots_probability)
+
+
+def test_a_refit_takes_the_xray_weight_its_cases_were_made_with():
+    from xdrr_ros.evaluation.failure_detection_cli import _recorded_xray_weight
+
+    assert _recorded_xray_weight({"auxiliary_weight": 2.0, "provenance": {}}) == 2.0
+    command = "xdrr evaluate failures --xray-weight 1.5 --seed 0"   # a run made before the field
+    assert _recorded_xray_weight({"provenance": {"command": command}}) == 1.5
+    assert _recorded_xray_weight({"provenance": {"command": "xdrr evaluate failures --seed 0"}}) == 0.0
 
 
 def test_of_several_calibrations_the_one_for_the_fits_mode_applies():

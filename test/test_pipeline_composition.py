@@ -87,18 +87,21 @@ def _rms(reg, truth):
 
 
 def core_results(weights_dir, initial, views, xrays):
-    """The same job by direct core calls (what the nodes must reproduce): {label: fitted landmarks mm}."""
-    from xdrr_ros.registration import RegistrationConfig, VertebraRegistrar
+    """The same job by direct core calls (what the nodes must reproduce, their defaults: the X-ray patch as the
+    second target weighted XRAY_WEIGHT): {label: fitted landmarks mm}."""
+    from xdrr_ros.registration import XRAY_WEIGHT, RegistrationConfig, VertebraRegistrar
     from xdrr_ros.translation.translator import Translator
 
     tr = Translator(weights_dir=weights_dir)
     translated = {n: tr.translate(xrays[n].display, n, views[n], initial) for n in views}
-    reg = VertebraRegistrar(RegistrationConfig(restarts=0))
+    reg = VertebraRegistrar(RegistrationConfig(restarts=0, auxiliary_weight=XRAY_WEIGHT))
     out = {}
     for lv, m in initial.items():
         reg.add_model(lv, m.mesh, m.landmarks_local)
         pviews = [views[n].with_patch_transform(translated[n][lv].a, tr.size, tr.size) for n in views]
-        res = reg.register(lv, pviews, np.stack([translated[n][lv].image[1] for n in views]), m.pose)
+        xray = np.stack([tr.xray_patch(xrays[n].display, translated[n][lv].a) for n in views])
+        res = reg.register(lv, pviews, np.stack([translated[n][lv].image[1] for n in views]), m.pose,
+                           auxiliary_targets=xray)
         out[lv] = res.landmarks_world
     return out
 

@@ -201,14 +201,17 @@ def test_registration_targets_crop_about_the_models_translated_or_oracle():
         for k, n in enumerate(views):
             a = translator.crop_transform(views[n], truth[lv])
             np.testing.assert_allclose(pviews[k].p, views[n].with_patch_transform(a, 128, 128).p)
-            want = translator.translate(displays[n], n, views[n], {lv: truth[lv]})[lv].image[1]
-            np.testing.assert_allclose(images[k], want, atol=1e-3)   # batched vs one patch: float order
+            # one patch, its neighbour a prior-guided translator's prior: the batch's answer (float order aside)
+            want = translator.translate(displays[n], n, views[n], truth, labels=[lv])[lv].image[1]
+            np.testing.assert_allclose(images[k], want, atol=1e-3)
     # the failure experiment's oracle condition: the true DRR in the translator's own crops
-    from xdrr_ros.evaluation.failure_detection import _crop_targets
+    from xdrr_ros.evaluation.failure_detection import _crops
+    from xdrr_ros.evaluation.pipeline import xray_patches
 
     r = MeshDRRRenderer()
     for lv in truth:
-        pviews, images = _crop_targets("oracle", translator, r, None, views, truth[lv], truth[lv])
+        pviews, images, xray = _crops("oracle", translator, r, displays, views, truth, truth, [lv], True)[lv]
+        np.testing.assert_array_equal(xray, xray_patches(translator, displays, views, {lv: truth[lv]})[lv])
         for k, pv in enumerate(pviews):
             np.testing.assert_allclose(pv.p, translated[lv][0][k].p)
             r.set_views([pv])

@@ -12,13 +12,14 @@ from xdrr_ros.translation.translator import (WEIGHTS_DIR, Translator, Translator
                                              weights_path)
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "translator_heldout_patches.npz"
-# Middle-channel SSIM of the shipped weights on the fixture's held-out patches (T4, T8, L1 of evaluation
-# variant 1000, radiographs with the bone slope of 2026-12-15, phantom.xray.BONE_SLOPE; inputs high-passed as
-# the weights' input_highpass_px says): pa 0.74 / 0.70 / 0.64, lat 0.76 / 0.80 / 0.77 (mean 0.69 / 0.77;
-# tools/make_translator_fixture.py prints them). The floor sits
+# Middle-channel SSIM of the shipped weights (prior-guided: the X-ray patch + the initial models' DRRs) on the
+# fixture's held-out patches (T4, T8, L1 of evaluation variant 1000, radiographs with the bone slope of
+# 2026-12-15, phantom.xray.BONE_SLOPE; inputs high-passed as the weights' input_highpass_px says):
+# pa 0.74 / 0.69 / 0.74, lat 0.79 / 0.79 / 0.80 (mean 0.72 / 0.79; tools/make_translator_fixture.py prints them,
+# 2026-12-22; the plain weights shipped before: 0.69 / 0.77). The floor sits
 # below with a margin for float differences across machines; an untrained generator scores ~0.05 on the same
 # patches.
-MIN_MIDDLE_SSIM = {"pa": 0.60, "lat": 0.70}
+MIN_MIDDLE_SSIM = {"pa": 0.65, "lat": 0.72}
 
 
 @pytest.fixture(scope="module")

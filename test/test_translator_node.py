@@ -111,20 +111,19 @@ def test_pair_is_translated(system, case):
         assert d.image.shape == (3, PATCH, PATCH) and np.all(np.isfinite(d.image))
         want, _ = vertebra_patch_transform(views[p.view_name], initial[p.label], PATCH)
         np.testing.assert_allclose(d.patch_transform, want, rtol=1e-6, atol=1e-6)
-        assert d.xray_patch is None                        # publish_xray_patch is off by default
+        assert d.xray_patch is not None                    # publish_xray_patch is on by default
     assert spin_until(ex, lambda: diagnostics_with(probe, DiagnosticStatus.OK, "vertebrae translated"))
     status = node.diagnostics.stage_status("translation")
     assert float({v.key: v.value for v in status.values}["translation_s"]) > 0
 
 
-def test_xray_patches_ride_with_the_translated_ones_when_asked(system, case):
-    """``publish_xray_patch``: every DrrPatch carries the radiograph in its own crop (the core's
-    ``Translator.xray_patch`` through the message's transform), the registration's second target."""
+def test_xray_patches_ride_with_the_translated_ones_unless_turned_off(system, case):
+    """``publish_xray_patch`` (default on): every DrrPatch carries the radiograph in its own crop (the core's
+    ``Translator.xray_patch`` through the message's transform), the registration's second target; off, none."""
     from xdrr_ros.nodes.conversions import image_msg_to_array
 
     node, probe, ex = system
     _, _, views = case
-    node.set_parameters([Parameter("publish_xray_patch", value=True)])
     sent = xray_set(views, 2.0, np.random.default_rng(5))
     probe.send(sent)
     assert spin_until(ex, lambda: probe.patches and probe.patches[-1].header.stamp.sec == 2)
@@ -133,6 +132,10 @@ def test_xray_patches_ride_with_the_translated_ones_when_asked(system, case):
         image = image_msg_to_array(sent[(p.view_name, "image")])
         np.testing.assert_array_equal(d.xray_patch, node.translator.xray_patch(image, d.patch_transform))
         assert d.xray_patch.shape == (PATCH, PATCH) and abs(float(d.xray_patch.mean())) < 0.05
+    node.set_parameters([Parameter("publish_xray_patch", value=False)])
+    probe.send(xray_set(views, 3.0, np.random.default_rng(6)))
+    assert spin_until(ex, lambda: probe.patches and probe.patches[-1].header.stamp.sec == 3)
+    assert all(msg_to_drr_patch(p).xray_patch is None for p in probe.patches[-1].patches)
 
 
 def _bad_inputs(views, rng):

@@ -86,35 +86,41 @@ def _write_outputs(out, summary, fitted_models, initial_models, xrays, views, mo
 
 
 def _translate(translator, xrays, views, initial_models, seed):
-    """{level: (patch views, middle channels (V, S, S))} and a line saying what the translator is and what it
-    never saw."""
-    from .evaluation.pipeline import translated_targets
+    """{level: (patch views, middle channels (V, S, S), X-ray patches (V, S, S))} and a line saying what the
+    translator is and what it never saw."""
+    from .evaluation.pipeline import translated_targets, xray_patches
     from .geometry.projection import VIEW_NAMES
 
-    targets = translated_targets(translator, {n: xrays[n].display for n in VIEW_NAMES}, views, initial_models)
+    displays = {n: xrays[n].display for n in VIEW_NAMES}
+    targets = translated_targets(translator, displays, views, initial_models)
+    xray = xray_patches(translator, displays, views, initial_models)
+    targets = {lv: (*t, xray[lv]) for lv, t in targets.items()}
     meta = translator.metadata[VIEW_NAMES[0]]
-    line = (f"translator: shipped weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches; levels held out "
-            f"of its training: {', '.join(meta['held_out_levels'])} (marked *); this case (seed {seed}) is not "
-            f"a training variant (training seeds {meta['train_seeds'][0]}-{meta['train_seeds'][-1]})")
+    kind = "prior-guided " if translator.prior_input else ""
+    line = (f"translator: shipped {kind}weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches, the X-ray "
+            f"patch as second target; levels held out of its training: {', '.join(meta['held_out_levels'])} "
+            f"(marked *); this case (seed {seed}) is not a training variant (training seeds "
+            f"{meta['train_seeds'][0]}-{meta['train_seeds'][-1]})")
     return targets, line
 
 
 def _register_all(levels, initial_models, truth_models, translated, translator, seed):
-    """Rigid NCC registration of every level onto the translated middle channels -> (rows, fitted, montage)."""
+    """Rigid NCC registration of every level onto the translated middle channels, the X-ray patches beside them
+    (as registration_node's defaults) -> (rows, fitted, montage)."""
     from .anatomy.vertebra import VertebraModel
     from .geometry.projection import VIEW_NAMES
-    from .registration import RegistrationConfig, VertebraRegistrar
+    from .registration import XRAY_WEIGHT, RegistrationConfig, VertebraRegistrar
 
     held_out = translator.metadata[VIEW_NAMES[0]]["held_out_levels"]
-    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, restarts=0))   # as registration_node's default
+    registrar = VertebraRegistrar(RegistrationConfig(seed=seed, restarts=0, auxiliary_weight=XRAY_WEIGHT))
     rows, fitted_models, montage = [], {}, ([], [], [])
     for lv in levels:
         gt = truth_models[lv]
         model = initial_models[lv]          # the level's mean shape, never the patient's own mesh
         registrar.add_model(lv, model.mesh, model.landmarks_local)
-        pviews, targets = translated[lv]            # the middle channels in the translator's patch views
+        pviews, targets, xray = translated[lv]      # the middle channels in the translator's patch views
         initial_pose = initial_models[lv].pose
-        res = registrar.register(lv, pviews, targets, initial_pose)
+        res = registrar.register(lv, pviews, targets, initial_pose, auxiliary_targets=xray)
         truth = gt.landmarks_world()
         fitted_models[lv] = VertebraModel(lv, model.mesh, model.landmarks_local, res.pose)
         row = {"level": lv, "held_out_of_training": lv in held_out, "status": res.status.name,

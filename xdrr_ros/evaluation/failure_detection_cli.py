@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from .. import cli_args as check
+from ..registration.optimiser import XRAY_WEIGHT
 from . import failure_detection as fd
 
 DEFAULT_LEVELS = ("T4", "T8", "T11", "L1")
@@ -44,9 +45,9 @@ def add_arguments(parser):
                              "one draw of the body-centre detections)")
     parser.add_argument("--workers", type=check.integer(1, 64), default=None,
                         help="registration worker processes of --mode nonrigid (default: one per CPU)")
-    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=XRAY_WEIGHT,
                         help="the X-ray patch as each fit's second target, with this weight (as the pipeline's "
-                             "--xray-weight; default 0: none)")
+                             "--xray-weight; default %(default)s; 0: none)")
     parser.add_argument("--max-false-ok", type=check.real(0.0, 0.5), default=0.0,
                         help="share of bad calibration fits allowed to be OK (default 0: none)")
     parser.add_argument("--json", type=check.output_file, required=True, help="output JSON path")
@@ -66,12 +67,13 @@ def _check(args):
         raise check.UsageError("--calibration-seed must differ from --seed (the test variants)")
 
 
-def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance, mode="rigid"):
-    """(calibration, document) from the calibration set's and the test set's rows."""
+def calibrate_and_measure(cal_rows, test_rows, max_false_ok, provenance, mode="rigid", xray_weight=0.0):
+    """(calibration, document) from the calibration set's and the test set's rows (fits made with the X-ray
+    target weighted ``xray_weight``)."""
     from ..registration.calibration import fit_calibration
 
     cal = fit_calibration(np.array([r["features"] for r in cal_rows]), np.array([r["good"] for r in cal_rows]),
-                          max_false_ok=max_false_ok, mode=mode, provenance=provenance)
+                          max_false_ok=max_false_ok, mode=mode, provenance=provenance, auxiliary_weight=xray_weight)
     doc = {"experiment": "failure detection: calibrated confidence vs true landmark error (< 2 mm good)",
            "calibration": json.loads(cal.to_json()),
            "calibration_set": {"raw": fd.breakdown(cal_rows), "calibrated": fd.breakdown(cal_rows, cal)},
@@ -108,9 +110,18 @@ def _run_cases(args):
         "levels": list(dict.fromkeys(r["level"] for r in cal_rows)),
         "translator_weights_exported": {v: translator.metadata[v].get("exported") for v in translator.metadata},
         "date": datetime.date.today().isoformat(), "registered_model": REGISTERED_MODEL[args.mode],
-        "xray_weight": args.xray_weight, "translator_prior_input": any(
+        "translator_prior_input": any(
             translator.metadata[v].get("prior_input", False) for v in translator.metadata)}
     return cal_rows, test_rows, provenance
+
+
+def _recorded_xray_weight(calibration):
+    """The X-ray target weight the cases of a stored calibration were made with: its field, else the
+    ``--xray-weight`` of its command (a run made before the field), else 0."""
+    if "auxiliary_weight" in calibration:
+        return float(calibration["auxiliary_weight"])
+    words = calibration.get("provenance", {}).get("command", "").split()
+    return float(words[words.index("--xray-weight") + 1]) if "--xray-weight" in words else 0.0
 
 
 def run(args):
@@ -124,12 +135,13 @@ def run(args):
         earlier = json.loads(pathlib.Path(args.from_cases).read_text())
         cal_rows, test_rows = earlier["cases"]["calibration"], earlier["cases"]["test"]
         mode = earlier["calibration"]["mode"]
+        xray_weight = _recorded_xray_weight(earlier["calibration"])
         provenance = {**earlier["calibration"]["provenance"], "refit_from_cases": str(args.from_cases),
                       "date": datetime.date.today().isoformat()}
     else:
         cal_rows, test_rows, provenance = _run_cases(args)
-        mode = args.mode
-    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, mode)
+        mode, xray_weight = args.mode, args.xray_weight
+    cal, doc = calibrate_and_measure(cal_rows, test_rows, args.max_false_ok, provenance, mode, xray_weight)
     seconds = time.perf_counter() - t0
     doc.update({"wall_seconds": earlier["wall_seconds"], "refit_wall_seconds": seconds} if args.from_cases
                else {"wall_seconds": seconds})

@@ -63,13 +63,15 @@ PIPELINE_SHAPE_BOUND_SD = 1.0
 
 def pipeline_config(metric="NCC", restarts=0, calibrated=True, **kw):
     """The pipeline's :class:`~xdrr_ros.registration.RegistrationConfig`: non-rigid, shape within
-    :data:`PIPELINE_SHAPE_BOUND_SD`, and with ``calibrated`` (NCC only) the shipped non-rigid calibration
-    (``xdrr evaluate failures --mode nonrigid``) deciding OK."""
-    from ..registration import RegistrationConfig
+    :data:`PIPELINE_SHAPE_BOUND_SD`, the X-ray patch beside the translated one weighted
+    :data:`~xdrr_ros.registration.XRAY_WEIGHT` (unless ``auxiliary_weight`` is given), and with ``calibrated``
+    (NCC only) the shipped non-rigid calibration (``xdrr evaluate failures --mode nonrigid``) deciding OK."""
+    from ..registration import XRAY_WEIGHT, RegistrationConfig
     from ..registration.calibration import load_calibration
 
     cal = load_calibration(mode="nonrigid") if calibrated and metric.upper() == "NCC" else None
     kw.setdefault("shape_bound_sd", PIPELINE_SHAPE_BOUND_SD)
+    kw.setdefault("auxiliary_weight", XRAY_WEIGHT)
     return RegistrationConfig(mode="nonrigid", metric=metric, restarts=restarts, calibration=cal, **kw)
 
 

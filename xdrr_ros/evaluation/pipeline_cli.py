@@ -18,6 +18,7 @@ import pathlib
 import time
 
 from .. import cli_args as check
+from ..registration.optimiser import XRAY_WEIGHT
 from ..similarity import METRICS
 from .pipeline import default_workers
 
@@ -53,9 +54,9 @@ def add_run_arguments(parser):
                              "truth DRR of the varied mesh (diagnostic)")
     parser.add_argument("--weights-dir", type=check.input_path("dir"), default=None,
                         help="translator weights folder (default: the shipped ones)")
-    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=XRAY_WEIGHT,
                         help="weight of NCC_GRAD against the X-ray patch itself, added to each view's score "
-                             "(default 0: the translated target alone)")
+                             "(default %(default)s; 0: the translated target alone)")
 
 
 def _print_summary(doc):

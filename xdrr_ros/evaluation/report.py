@@ -28,7 +28,8 @@ EXPERIMENTS = {
                ("mean_rms_mm.isolated", "mean_rms_mm.superimposed", "mean_success_rate.superimposed"),
                "Table II: isolated 0.0-0.3 mm; superimposed NCC 1.5-5.3 mm"),
     "table3": (("evaluate", "target"), ["--trials", "3", "--variants", "1"], ["--trials", "10", "--variants", "2"],
-               ("mean_rms_mm.xray", "mean_rms_mm.translated", "success_rate.translated", "ok_above_2mm.translated"),
+               ("mean_rms_mm.xray", "mean_rms_mm.translated", "mean_rms_mm.combined", "success_rate.translated",
+                "success_rate.combined", "ok_above_2mm.translated", "ok_above_2mm.combined"),
                "Table III, C7 / T8 / T12 / L4: real X-ray target SSD 9.5-10.4, NCC 9.3-10.5, NGI 3.5-9.6, "
                "NCC_GRAD 2.2-6.9, NMI 10.3-12.5 mm (a realism check of the phantom's radiograph); GAN DRR target "
                "NCC 0.8-1.4 (mean 1.1) mm"),

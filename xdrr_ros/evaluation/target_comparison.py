@@ -11,7 +11,7 @@ the level's mean shape (the undeformed CT) at the start pose, its neighbours' me
 Targets: ``xray`` (the z-scored X-ray patch), ``translated`` (the translator's middle channel; with
 ``--uncertainty K`` the per-pixel weights 1 / (1 + (sd / median sd)^2) from K dropout passes) or
 ``combined`` (the translated target, plus ``--xray-weight`` x NCC_GRAD against the X-ray patch per view:
-``RegistrationConfig.auxiliary_weight``). The model
+``RegistrationConfig.auxiliary_weight``: how the pipeline and the nodes register). The model
 registered is the variant's ground-truth mesh (the paper's experiment isolates the target's effect; the
 pipeline experiment never uses it). Statuses as the registration node decides them: NCC fits by the shipped
 rigid calibration (``registration/calibration.json``), the other metrics by the raw rule. Error: RMS 3D
@@ -27,11 +27,12 @@ import time
 import numpy as np
 
 from .. import cli_args as check
+from ..registration.optimiser import XRAY_WEIGHT
 from ..similarity import METRICS
 from .errors import SUCCESS_MM, landmark_rms, random_starts
 
 TARGETS = ("xray", "translated", "combined")
-DEFAULT_TARGETS = TARGETS[:2]
+DEFAULT_TARGETS = TARGETS
 
 
 def uncertainty_weights(sd):
@@ -83,7 +84,7 @@ def trial_config(seed):
 
 
 def run_target_comparison(trials=10, seed=0, variants=2, levels=None, metrics=METRICS, uncertainty=0,
-                          targets=DEFAULT_TARGETS, progress=print, validation=False, xray_weight=2.0):
+                          targets=DEFAULT_TARGETS, progress=print, validation=False, xray_weight=XRAY_WEIGHT):
     """The Table III document (see module doc)."""
     from ..geometry.pose import pose_vector_to_matrix
     from ..phantom.models import ct_vertebra_models
@@ -193,9 +194,9 @@ def add_arguments(parser):
     parser.add_argument("--metrics", type=check.choice_list(METRICS, upper=True), default=",".join(METRICS),
                         help="comma-separated metrics")
     parser.add_argument("--targets", type=check.choice_list(TARGETS), default=",".join(DEFAULT_TARGETS),
-                        help="comma-separated targets (xray, translated, combined; default xray,translated)")
-    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=2.0,
-                        help="combined target: weight of NCC_GRAD against the X-ray patch (default 2)")
+                        help="comma-separated targets (xray, translated, combined: the product's; default all three)")
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=XRAY_WEIGHT,
+                        help="combined target: weight of NCC_GRAD against the X-ray patch (default %(default)s)")
     parser.add_argument("--uncertainty", type=check.integer(0, 64), default=0,
                         help="dropout passes for uncertainty weights on the translated target (default 0: none)")
     check.add_validation_flag(parser)

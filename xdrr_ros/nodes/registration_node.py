@@ -62,6 +62,8 @@ USABLE = (0, 1)  # OK, LOW_CONFIDENCE
 
 
 def _declare_parameters(node):
+    from ..registration.optimiser import XRAY_WEIGHT
+
     declare(node, "autostart", True, "configure and activate at start-up")
     declare(node, "frame_id", DEFAULT_FRAME_ID, "world frame of the models and results")
     declare(node, "mesh_source", "auto", "where the vertebra meshes come from", choices=SOURCES)
@@ -72,9 +74,9 @@ def _declare_parameters(node):
             "mesh, built when the models arrive)", 1, 50)
     declare(node, "shape_bound_sd", 1.0, "nonrigid: search bound of each shape coefficient, in SDs (the "
             "pipeline's, xdrr_ros.evaluation.pipeline.PIPELINE_SHAPE_BOUND_SD)", 0.0, 10.0)
-    declare(node, "xray_weight", 0.0, "weight of NCC on gradients against each patch's X-ray patch (DrrPatch "
-            "xray_patch: the translator's publish_xray_patch), added to each view's score; 0 = the translated "
-            "target alone (the failure calibration was made without it)", 0.0, 100.0)
+    declare(node, "xray_weight", XRAY_WEIGHT, "weight of NCC on gradients against each patch's X-ray patch "
+            "(DrrPatch xray_patch: the translator's publish_xray_patch), added to each view's score (the shipped "
+            "failure calibrations were made with the default); 0 = the translated target alone", 0.0, 100.0)
     declare(node, "popsize", 10, "CMA-ES population size", 4, 200)
     declare(node, "translation_range", 0.005, "search range of each translation (m) about the start", 0.0, 0.1)
     declare(node, "rotation_range", math.radians(10.0), "search range of each rotation (rad) about the start",

@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from .. import cli_args as check
+from ..registration.optimiser import XRAY_WEIGHT
 from . import discovery
 
 
@@ -40,9 +41,9 @@ def add_arguments(parser):
                         help="run translator_node and registration_node as separate processes")
     # off by default, as `ros2 bag play` without --clock: the nodes go by the messages' stamps, and the replay's
     # 20 Hz /clock kept this process at 16 % of a core between pairs against 5 % without it (2026-12-22)
-    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=0.0,
+    parser.add_argument("--xray-weight", type=check.real(0.0, 100.0), default=XRAY_WEIGHT,
                         help="the X-ray patch as the registration's second target, with this weight (translator "
-                             "publish_xray_patch, registration xray_weight; default 0: off)")
+                             "publish_xray_patch, registration xray_weight; default %(default)s; 0: off)")
     parser.add_argument("--clock", action="store_true",
                         help="publish the bag time on /clock while replaying (for use_sim_time consumers)")
 

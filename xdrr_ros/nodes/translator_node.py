@@ -71,7 +71,7 @@ class TranslatorNode(ManagedNode):
         declare(self, "uncertainty_passes", 0, "stochastic dropout passes for the patch uncertainty (0 = none)",
                 0, 64)
         declare(self, "bone_bright", True, "bone is bright in the X-ray images (attenuation display)")
-        declare(self, "publish_xray_patch", False, "each DrrPatch also carries its X-ray patch (xray_patch: the "
+        declare(self, "publish_xray_patch", True, "each DrrPatch also carries its X-ray patch (xray_patch: the "
                 "registration's second target, its xray_weight; 64 KB per 128 px patch)")
         declare(self, "mesh_source", "auto", "where the vertebra meshes sizing the patches come from",
                 choices=SOURCES)

@@ -13,12 +13,13 @@ Public API::
                                   .register(label, views, targets, initial_pose, weights=None, **overrides)
 """
 from .cost import Parametrisation, RegistrationCost
-from .optimiser import COARSE_SUFFIX, RegistrationConfig, add_registration_object, downsampled_views, register
+from .optimiser import (COARSE_SUFFIX, XRAY_WEIGHT, RegistrationConfig, add_registration_object, downsampled_views,
+                        register)
 from .registrar import VertebraRegistrar
 from .result import (STATUS_FAILED, STATUS_LOW_CONFIDENCE, STATUS_OK, STATUS_SKIPPED, RegistrationResult,
                      RegistrationStatus, confidence_from_ncc)
 
 __all__ = ["register", "RegistrationConfig", "RegistrationResult", "RegistrationStatus", "RegistrationCost",
            "Parametrisation", "add_registration_object", "COARSE_SUFFIX", "downsampled_views",
-           "confidence_from_ncc", "VertebraRegistrar",
+           "confidence_from_ncc", "VertebraRegistrar", "XRAY_WEIGHT",
            "STATUS_OK", "STATUS_LOW_CONFIDENCE", "STATUS_FAILED", "STATUS_SKIPPED"]

@@ -16,9 +16,9 @@ threshold, between the last block with bad fits and the first all-good one, wher
 the interpolated probability may be as low as 0.58 (2026-12-22: a node's 3.9 mm fit was OK there). A
 logistic model on all the features was tried first and measured worse on held-out variants (it trusted the
 blurred translator outputs' high smoothed NCC; docs/reliability.md, failure detection). A calibration holds
-for the metric and mode it was fitted on (:meth:`applies_to`); :func:`load_calibration` reads a shipped one
-(beside this module: ``calibration.json`` for rigid fits of a vertebra's own mesh, ``calibration_nonrigid.json``
-for the pipeline's non-rigid fits of a level's mean shape) or a file.
+for the metric, mode and X-ray target weight it was fitted on (:meth:`applies_to`); :func:`load_calibration`
+reads a shipped one (beside this module: ``calibration.json`` for rigid fits of a vertebra's own mesh,
+``calibration_nonrigid.json`` for the pipeline's non-rigid fits of a level's mean shape) or a file.
 """
 from __future__ import annotations
 
@@ -104,6 +104,7 @@ class ConfidenceCalibration:
     features: tuple = FEATURES
     provenance: dict = field(default_factory=dict)
     min_ok_probability: float = MIN_OK_PROBABILITY
+    auxiliary_weight: float = 0.0   # the X-ray target's weight of the fits it was fitted on (0: none)
 
     def probability(self, features):
         """P(error < 2 mm) of feature vectors (n, F) -> (n,), or (F,) -> float."""
@@ -131,9 +132,11 @@ class ConfidenceCalibration:
         return (f"calibrated P(error < 2 mm) {self.probability(features):.2f}: " + "; ".join(problems)
                 if problems else "")
 
-    def applies_to(self, metric, mode):
-        """True when fitted for this metric and registration mode."""
-        return metric.upper() == self.metric.upper() and mode == self.mode
+    def applies_to(self, metric, mode, auxiliary_weight=0.0):
+        """True when fitted for this metric, registration mode and weight of the auxiliary (X-ray) target
+        (0: fits without one)."""
+        return (metric.upper() == self.metric.upper() and mode == self.mode
+                and abs(float(auxiliary_weight) - self.auxiliary_weight) < 1e-9)
 
     def to_json(self):
         """The calibration as a JSON string."""
@@ -148,11 +151,11 @@ class ConfidenceCalibration:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
-def applicable(calibrations, metric, mode):
-    """The calibration among ``calibrations`` (one, a tuple of them, or None) fitted for ``metric`` and
-    ``mode`` (:meth:`ConfidenceCalibration.applies_to`), or None."""
+def applicable(calibrations, metric, mode, auxiliary_weight=0.0):
+    """The calibration among ``calibrations`` (one, a tuple of them, or None) fitted for ``metric``, ``mode``
+    and ``auxiliary_weight`` (:meth:`ConfidenceCalibration.applies_to`), or None."""
     several = calibrations if isinstance(calibrations, (tuple, list)) else (calibrations,)
-    return next((c for c in several if c is not None and c.applies_to(metric, mode)), None)
+    return next((c for c in several if c is not None and c.applies_to(metric, mode, auxiliary_weight)), None)
 
 
 def isotonic(x, y, pseudo_counts=0.0):
@@ -190,8 +193,10 @@ def ok_threshold(scores, good, max_false_ok):
     return float(0.5 * (limit + above.min())) if above.size else float(np.nextafter(limit, np.inf))
 
 
-def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid", provenance=None):
-    """A :class:`ConfidenceCalibration` from features (n, F) and truth (error < 2 mm) of n fits."""
+def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid", provenance=None,
+                    auxiliary_weight=0.0):
+    """A :class:`ConfidenceCalibration` from features (n, F) and truth (error < 2 mm) of n fits (made with
+    the auxiliary target weighted ``auxiliary_weight``)."""
     x, y = np.asarray(features, float), np.asarray(good, bool)
     if x.ndim != 2 or x.shape[1] != len(FEATURES) or len(x) != len(y) or len(x) < 2:
         raise ValueError(f"need features (n >= 2, {len(FEATURES)}) and n labels, got {x.shape}, {y.shape}")
@@ -201,7 +206,7 @@ def fit_calibration(features, good, max_false_ok=0.05, metric="NCC", mode="rigid
     thr = ok_threshold(np.where(gated, -np.inf, score), y, max_false_ok)
     info = {"max_false_ok": max_false_ok, "n": len(x), "n_good": int(y.sum()), "n_gated": int(gated.sum())}
     return ConfidenceCalibration(tuple(kx), tuple(kp), thr, metric, mode, FEATURES,
-                                 {**(provenance or {}), **info})
+                                 {**(provenance or {}), **info}, auxiliary_weight=float(auxiliary_weight))
 
 
 def load_calibration(path=None, mode="rigid"):

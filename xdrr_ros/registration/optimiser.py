@@ -35,6 +35,12 @@ from .calibration import applicable, fit_features, smoothed
 from .result import RegistrationResult, RegistrationStatus, classify, classify_calibrated, confidence_from_ncc
 
 
+# The X-ray patch's weight as the second target wherever a translator supplies both (the pipeline, the update,
+# the registration node, the failure calibrations): chosen on the validation variants 200-201 with the
+# prior-guided translator (docs/translator_experiments.md, "A combined target").
+XRAY_WEIGHT = 2.0
+
+
 @dataclass(frozen=True)
 class RegistrationConfig:
     """Knobs of :func:`register`. Units: mm, degrees, scale factor, SD of the shape model."""
@@ -44,7 +50,7 @@ class RegistrationConfig:
     # a second target per view (register's auxiliary_targets: the raw X-ray patch beside the translated one),
     # scored by auxiliary_metric and added to each view's score times auxiliary_weight (0: not used)
     auxiliary_metric: str = "NCC_GRAD"
-    auxiliary_weight: float = 0.0
+    auxiliary_weight: float = 0.0       # XRAY_WEIGHT where the pipeline, the update and the nodes register
     popsize: int = 10
     translation_range_mm: float = 5.0   # experiment range; bounds = range + margin
     rotation_range_deg: float = 10.0
@@ -371,7 +377,7 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
     ncc_s = make_metric("NCC", smoothed(cost.targets)).score_views(smoothed(images))[0]
     conf = confidence_from_ncc(ncc_v)
     at_bound = search.at_bound(x, cfg.bound_fraction)
-    cal = applicable(cfg.calibration, cfg.metric, cfg.mode)
+    cal = applicable(cfg.calibration, cfg.metric, cfg.mode, 0.0 if cost.auxiliary is None else cost.auxiliary[1])
     if cal is not None:
         features = fit_features(ncc_v, ncc_s, x, at_bound, acc.converged, cfg.translation_range_mm,
                                 cfg.rotation_range_deg)

@@ -16,7 +16,8 @@ def main():
     from xdrr_ros.evaluation.errors import landmark_rms
     from xdrr_ros.translation.translator import Translator
 
-    shipped, prior = Translator(), Translator(weights_dir="docs/results/prior_guided/weights")
+    # the plain weights shipped until 2026-12-22, and the prior-guided ones shipped since
+    shipped, prior = Translator(weights_dir="docs/results/plain_translator/weights"), Translator()
     assert shipped.size == prior.size and shipped.dilation == prior.dilation and shipped.align == prior.align
     rows = []
     for registrar, name, gt, start, initial, displays, views, k in trials():
