@@ -56,15 +56,19 @@ def test_position_fidelity_tells_a_faithful_translator_from_a_centre_biased_one(
 
 
 def test_table3_statuses_are_the_registration_nodes():
-    """Table III's trials are classified as the registration node classifies: NCC fits by the shipped rigid
-    calibration, the other metrics by the raw rule."""
+    """Table III's trials are classified as the registration node classifies: NCC fits with the X-ray patch
+    (the ``combined`` target, as the node registers) by the shipped rigid calibration, the other metrics and
+    targets by the raw rule."""
     from xdrr_ros.evaluation.target_comparison import trial_config
+    from xdrr_ros.registration import XRAY_WEIGHT
     from xdrr_ros.registration.calibration import load_calibration
 
     cfg = trial_config(4)
     assert cfg.seed == 4 and cfg.mode == "rigid"
     assert cfg.calibration.score_threshold == load_calibration().score_threshold
-    assert cfg.calibration.applies_to("NCC", "rigid") and not cfg.calibration.applies_to("NGI", "rigid")
+    assert cfg.calibration.applies_to("NCC", "rigid", XRAY_WEIGHT)
+    assert not cfg.calibration.applies_to("NGI", "rigid", XRAY_WEIGHT)
+    assert not cfg.calibration.applies_to("NCC", "rigid")     # fits without the X-ray patch: the raw rule
 
 
 def test_table3_targets_combined_is_the_translated_target_with_the_xray_patch_beside_it():
