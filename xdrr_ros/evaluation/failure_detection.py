@@ -114,8 +114,7 @@ def faulty_target(fault, crop, rng, neighbour=None, shifted=None):
     if fault == "initial_10mm":
         return shifted
     if fault == "shifted_10mm":
-        first = (lambda a, b: None if a is None else np.stack([b[0], *a[1:]]))
-        return pviews, first(images, shifted[1]), first(xray, shifted[2])
+        return pviews, _first_view_of(shifted[1], images), _first_view_of(shifted[2], xray)
     if fault == "wrong_view":
         return pviews, images[::-1].copy(), None if xray is None else xray[::-1].copy()
     if fault == "noise":
@@ -127,6 +126,11 @@ def faulty_target(fault, crop, rng, neighbour=None, shifted=None):
     else:
         raise ValueError(f"unknown fault {fault!r}")
     return pviews, images, xray
+
+
+def _first_view_of(other, images):
+    """``images`` (V, S, S) with the first view's replaced by ``other``'s (None stays None)."""
+    return None if images is None else np.stack([other[0], *images[1:]])
 
 
 def _start(fault, model, shifted):
