@@ -205,6 +205,7 @@ def test_the_pipeline_has_its_own_non_rigid_calibration():
     assert cal.ok(perfect) and not cal.ok(wrong)
     cfg = pipeline_config()
     assert cfg.mode == "nonrigid" and cfg.calibration == cal
+    assert cfg.auxiliary_weight == XRAY_WEIGHT == cal.auxiliary_weight   # the pipeline's fits are the calibrated ones
     # the shipped non-rigid calibration was fitted on fits of this search
     assert cfg.shape_bound_sd == 1.0 and pipeline_config(shape_bound_sd=3.0).shape_bound_sd == 3.0
     assert pipeline_config(calibrated=False).calibration is None and pipeline_config("NGI").calibration is None

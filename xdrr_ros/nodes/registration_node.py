@@ -307,14 +307,14 @@ class RegistrationNode(ManagedNode):
         if overrides["auxiliary_weight"] > 0:   # the X-ray patches travel to the workers only when weighed
             xray = {lb: np.stack([p.xray_patch for p in ps]) for lb, ps in pairs.items()
                     if all(p.xray_patch is not None for p in ps)}
+            if len(xray) < len(jobs):
+                self.get_logger().warning(f"xray_weight > 0 but {len(jobs) - len(xray)} of {len(jobs)} vertebrae "
+                                          "came without X-ray patches (translator publish_xray_patch): those "
+                                          "register on the translated target alone")
         warm = list(shapes)
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         self._frames.prepare()
         job_overrides = self._warm_overrides(shapes)
-        if overrides["auxiliary_weight"] > 0 and len(xray) < len(jobs):
-            self.get_logger().warning(f"xray_weight > 0 but {len(jobs) - len(xray)} of {len(jobs)} vertebrae came "
-                                      "without X-ray patches (translator publish_xray_patch): those register on the "
-                                      "translated target alone")
         for label, x in xray.items():
             job_overrides[label] = {**job_overrides.get(label, {}), "auxiliary_targets": x}
         results = self._frames.register_frame(jobs, job_overrides, **overrides)
@@ -329,8 +329,7 @@ class RegistrationNode(ManagedNode):
         values = {f"{k}": f"{r.status.name} conf {r.confidence:.3f} {r.wall_time_s:.2f} s"
                   for k, r in results.items()}
         values.update({"frame_s": f"{total:.3f}", "markers_s": f"{markers_s:.3f}", "stamp": f"{stamp:.3f}",
-                       "warm_started": " ".join(warm), "with_xray_target": " ".join(xray)
-                       if overrides["auxiliary_weight"] > 0 else "",
+                       "warm_started": " ".join(warm), "with_xray_target": " ".join(xray),
                        **{f"started_from_{k}": " ".join(lb for lb in sources if sources[lb] == k)
                           for k in set(sources.values())},
                        "frames": self.frames_done})

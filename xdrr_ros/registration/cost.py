@@ -122,6 +122,11 @@ class RegistrationCost:
             self.auxiliary = (make_metric(name_aux, np.asarray(targets_aux, dtype=np.float32)), float(weight))
         self.n_evaluations = 0
 
+    @property
+    def auxiliary_weight(self):
+        """The weight of the second target in the scores (0 without one)."""
+        return 0.0 if self.auxiliary is None else self.auxiliary[1]
+
     def render(self, dv):
         """DRRs (N, V, H, W) of the candidates dv (N, d), one batched renderer call."""
         dv = np.atleast_2d(dv)

@@ -377,7 +377,7 @@ def _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model
     ncc_s = make_metric("NCC", smoothed(cost.targets)).score_views(smoothed(images))[0]
     conf = confidence_from_ncc(ncc_v)
     at_bound = search.at_bound(x, cfg.bound_fraction)
-    cal = applicable(cfg.calibration, cfg.metric, cfg.mode, 0.0 if cost.auxiliary is None else cost.auxiliary[1])
+    cal = applicable(cfg.calibration, cfg.metric, cfg.mode, cost.auxiliary_weight)
     if cal is not None:
         features = fit_features(ncc_v, ncc_s, x, at_bound, acc.converged, cfg.translation_range_mm,
                                 cfg.rotation_range_deg)
