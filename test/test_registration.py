@@ -14,6 +14,7 @@ from xdrr_ros.geometry.pose import apply_transform, pose_vector_to_matrix
 from xdrr_ros.registration import (COARSE_SUFFIX, Parametrisation, RegistrationConfig, RegistrationResult,
                                    RegistrationStatus, add_registration_object, downsampled_views, register)
 from xdrr_ros.registration.result import classify, confidence_from_ncc
+from xdrr_ros.similarity import make_metric
 
 SIZE = 48
 
@@ -89,15 +90,19 @@ def test_rigid_coarse_to_fine_with_downsampling(scene):
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 0.5
 
 
-def test_downsampled_last_stage_scores_confidence_at_its_resolution(scene):
-    # The last stage runs on 2x2 block-averaged images: the confidence and the restarts must compare them
-    # with the equally downsampled targets (a full-size comparison would not even have matching shapes).
+def test_downsampled_last_stage_is_judged_at_full_resolution(scene):
+    # The last stage runs on 2x2 block-averaged images; the fit is judged (similarity, confidence, the
+    # calibration's features) on the full-resolution targets, as the fits the calibrations were made of, and a
+    # restart's confidence check too.
     m, views, r, gt, target = scene
     init = gt @ pose_vector_to_matrix([2.0, -2.0, 1.5, 4.0, -3.0, 5.0])
     cfg = RegistrationConfig(seed=4, stages=(("coarse", 2),), restarts=1)
     res = register(r, "v", views, target, init, cfg, landmarks_local=m.landmarks_local)
     assert [s["downsample"] for s in res.stages] == [2]
-    assert res.ncc_per_view.shape == (2,) and res.confidence > 0.9
+    full = r.render("v" + COARSE_SUFFIX, res.pose[None])[0]
+    ncc = make_metric("NCC", target).score_views(full[None])[0]
+    np.testing.assert_allclose(res.ncc_per_view, ncc, rtol=1e-5)
+    assert res.confidence == pytest.approx(confidence_from_ncc(ncc), rel=1e-5) and r.views == views
     # 24 px over 110 mm: ~4.6 mm per pixel, so sub-pixel but not sub-millimetre
     assert landmark_rms(res.landmarks_world, apply_transform(gt, m.landmarks_local)) < 3.0
 

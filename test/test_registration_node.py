@@ -127,9 +127,9 @@ def test_registers_to_ground_truth(system, case):
 
     assert spin_until(ex, lambda: frame_values()["frames"] == "2", 10.0)
     assert frame_values()["warm_started"] == " ".join(LEVELS)
-    # ... with the update's smaller, coarse-to-fine search: averaged patches first, then full resolution
+    # ... with the update's smaller search: one stage on 2 x 2 averaged patches
     warm_stages = node.last_results["T9"][1].stages
-    assert [s["downsample"] for s in warm_stages] == [2, 1], warm_stages
+    assert [s["downsample"] for s in warm_stages] == [2], warm_stages
 
 
 def test_bad_patches_are_rejected_and_next_valid_processed(system, case):

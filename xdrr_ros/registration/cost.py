@@ -93,20 +93,26 @@ class Parametrisation:
         return np.repeat(u[None], len(dv), axis=0)
 
 
+def _same_views(a, b):
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
 class RegistrationCost:
     """Paper Eq. 4 for one vertebra on one renderer set-up.
 
-    ``renderer`` holds object ``name`` (added with the shape modes for non-rigid) and views matching
-    ``targets`` (V, H, W). ``weights`` (V, H, W) or None: the optional weight map per view. One multi-view
-    metric (``similarity.make_metric``, target statistics precomputed once); :meth:`scores` gives the (N, V)
-    per-view similarities of a population, :meth:`__call__` their sum (N,). ``auxiliary``: None or
+    ``renderer`` holds object ``name`` (added with the shape modes for non-rigid); ``views`` matching
+    ``targets`` (V, H, W) are set on it before a render when it holds others (None: it holds them).
+    ``weights`` (V, H, W) or None: the optional weight map per view. One multi-view metric
+    (``similarity.make_metric``, target statistics precomputed once); :meth:`scores` gives the (N, V) per-view
+    similarities of a population, :meth:`__call__` their sum (N,). ``auxiliary``: None or
     (metric name, targets (V, H, W), weight): each view's score plus weight x that metric of the same DRR
     against the second target (the X-ray patch), one render for both. ``n_evaluations`` counts candidate
     evaluations."""
 
     def __init__(self, renderer, name, targets, initial_pose, parametrisation, metric="NCC", weights=None,
-                 auxiliary=None):
+                 auxiliary=None, views=None):
         self.renderer = renderer
+        self.views = None if views is None else list(views)
         self.name = name
         self.targets = np.asarray(targets, dtype=np.float32)
         if self.targets.ndim != 3:
@@ -130,6 +136,8 @@ class RegistrationCost:
     def render(self, dv):
         """DRRs (N, V, H, W) of the candidates dv (N, d), one batched renderer call."""
         dv = np.atleast_2d(dv)
+        if self.views is not None and not _same_views(self.renderer.views, self.views):
+            self.renderer.set_views(self.views)
         poses = self.param.poses(self.initial_pose, dv)
         coeffs = self.param.shape_coefficients(dv)
         if coeffs is None:

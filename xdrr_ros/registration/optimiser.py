@@ -17,7 +17,8 @@ later stage restarts CMA-ES from the previous best with ``refine_sigma`` times t
 renderer's cost is mostly triangles, so the decimated mesh is what buys speed (measured: 20k -> 2.4k
 triangles per DRR is ~10x faster, while 128^2 -> 32^2 pixels is < 2x). ``restarts``: extra CMA-ES runs with new
 seeds when the confidence stays below ``low_confidence`` (from the initial pose by default; kept only if
-they improve the cost). Restarts run at the last stage only.
+they improve the cost). Restarts run at the last stage only. The fit is judged (similarity, confidence, status)
+at the patches' full resolution whatever the last stage's downsampling.
 """
 from __future__ import annotations
 
@@ -317,15 +318,14 @@ def _stage_plans(cfg, name, object_names, search):
 
 
 def _stage_cost(renderer, stage, views, targets, weights, initial_pose, search, cfg, auxiliary_targets):
-    """The Eq. 4 cost of ``stage`` (renderer views set to the stage's resolution)."""
+    """The Eq. 4 cost of ``stage`` (its renders at the stage's resolution)."""
     f = stage.downsample
-    renderer.set_views(downsampled_views(views, f))
     w = None if weights is None else _block_average(np.asarray(weights, np.float32), f)
     aux = None
     if auxiliary_targets is not None and cfg.auxiliary_weight > 0:
         aux = (cfg.auxiliary_metric, _block_average(auxiliary_targets, f), cfg.auxiliary_weight)
     return RegistrationCost(renderer, stage.obj, _block_average(targets, f), initial_pose, search.param, cfg.metric,
-                            w, aux)
+                            w, aux, views=downsampled_views(views, f))
 
 
 def _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose, auxiliary_targets):
@@ -349,10 +349,20 @@ def _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_p
     return acc, costs[key]
 
 
-def _restart(acc, cost, confidence_metric, cfg, search):
-    """Extra runs at the last stage while the confidence stays below ``cfg.low_confidence`` (kept if better)."""
+def _full_resolution_cost(renderer, cost, stage, views, targets, weights, initial_pose, search, cfg,
+                          auxiliary_targets):
+    """``cost`` when ``stage`` (the last) ran at full resolution, else the same mesh's cost at full resolution."""
+    if stage.downsample == 1:
+        return cost
+    return _stage_cost(renderer, replace(stage, downsample=1), views, targets, weights, initial_pose, search, cfg,
+                       auxiliary_targets)
+
+
+def _restart(acc, cost, judge, confidence_metric, cfg, search):
+    """Extra runs on the last stage's ``cost`` while the confidence (``confidence_metric`` of the ``judge``
+    cost's render) stays below ``cfg.low_confidence`` (kept if better)."""
     for ri in range(cfg.restarts):
-        conf = confidence_from_ncc(confidence_metric.score_views(cost.render(acc.x[None]))[0])
+        conf = confidence_from_ncc(confidence_metric.score_views(judge.render(acc.x[None]))[0])
         if conf >= cfg.low_confidence or acc.evaluations + cfg.popsize > cfg.max_evaluations:
             return
         x_start = search.x0 if cfg.restart_from == "initial" else acc.x
@@ -456,10 +466,13 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
         plans = _stage_plans(cfg, name, set(renderer.object_names), search)
         acc, cost = _run_stages(renderer, plans, cfg, search, views, targets, weights, initial_pose,
                                 auxiliary_targets)
-        # confidence = NCC of the fit against the last stage's targets (at that stage's resolution)
-        confidence_metric = make_metric("NCC", cost.targets)
-        _restart(acc, cost, confidence_metric, cfg, search)
-        return _result(acc, cost, confidence_metric, cfg, search, initial_pose, shape_model, landmarks_local,
+        # the fit is judged at the patches' own resolution whatever its stages' (the calibrations' fits were):
+        # confidence = NCC of the last stage's mesh against the full-resolution targets
+        judge = _full_resolution_cost(renderer, cost, plans[-1], views, targets, weights, initial_pose, search, cfg,
+                                      auxiliary_targets)
+        confidence_metric = make_metric("NCC", judge.targets)
+        _restart(acc, cost, judge, confidence_metric, cfg, search)
+        return _result(acc, judge, confidence_metric, cfg, search, initial_pose, shape_model, landmarks_local,
                        t_start)
     except GeometryBehindSourceError as exc:  # a failed fit, not a crash of the caller
         return RegistrationResult.failed(initial_pose, f"renderer refused a candidate: {exc}",

@@ -24,14 +24,14 @@ from ..anatomy.vertebra import VertebraModel
 from ..geometry.pose import apply_transform
 from .regularisation import regularise, result_weight
 
-# rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart; population 8, coarse to fine: the
-# coarse mesh on patches averaged 2 x 2 (stopped at 4 x the tolerances), then at full resolution (stopped at
-# CMA SDs of 0.1 mm / 0.2 deg). Chosen on the oracle update of `xdrr evaluate update --seed 1` (fewer
-# evaluations, the same landmarks) and test_update_spine_follows_a_small_motion (a single stage on averaged
-# patches was faster but less precise on exact targets).
+# rigid, +-(5 + 1) mm, +-(4 + 1) deg, smaller initial steps, no restart; population 8, one stage: the coarse
+# mesh on patches averaged 2 x 2, stopped at CMA SDs of 0.2 mm / 0.4 deg (the fit judged at full resolution,
+# as every fit). Chosen 2026-12-22 on the validation variants 200-201 (docs/pipeline_experiments.md, "A faster
+# update"): 1.8 -> 1.2 s per update's registrations with the same landmarks, translated and oracle targets,
+# against the two stages used before (2 x 2 averaged, then full resolution, to 0.1 mm / 0.2 deg).
 UPDATE_SEARCH = dict(mode="rigid", translation_range_mm=5.0, rotation_range_deg=4.0, margin_mm=1.0, margin_deg=1.0,
                      sigma_translation_mm=1.5, sigma_rotation_deg=1.5, restarts=0, popsize=8,
-                     tol_translation_mm=0.1, tol_rotation_deg=0.2, stages=(("coarse", 2), ("coarse", 1)))
+                     tol_translation_mm=0.25, tol_rotation_deg=0.5, stages=(("coarse", 2),))
 
 
 # SD (mm per axis) of the prediction (the last result moved by the global motion): the vertebrae's motion
