@@ -100,7 +100,7 @@ def _declare_parameters(node):
             0.0, 86400.0)
     declare(node, "warm_start_search", "update", "search of a warm-started vertebra: 'update' (the intraoperative "
             "update's smaller one, xdrr_ros.spine.update.warm_search: rigid at the last fitted shape, +-5 mm / "
-            "+-4 deg, coarse to fine) or 'full' (the parameters' own)", choices=CHOICES["warm_start_search"])
+            "+-4 deg, on 2 x 2 averaged patches) or 'full' (the parameters' own)", choices=CHOICES["warm_start_search"])
     declare(node, "marker_faces", 1500, "faces per vertebra marker (0 = no markers)", 0, 200000)
     declare(node, "tf_prefix", "vertebra_", "TF child frame of a vertebra: <tf_prefix><label>")
     declare(node, "max_patch_pixels", 1024 * 1024, "most pixels (width x height) of a DRR patch; a larger one "
