@@ -92,9 +92,9 @@ def pipeline(rclpy_context, tiny_weights, monkeypatch):  # noqa: F811 - the impo
     gates = {"translation": Gate(), "registration": Gate()}
 
     class GatedFrameRegistrar(FrameRegistrar):
-        def register_frame(self, jobs, job_overrides=None, **overrides):
+        def register_frame(self, jobs, job_overrides=None, auxiliary_targets=None, **overrides):
             gates["registration"].hold()
-            return super().register_frame(jobs, job_overrides, **overrides)
+            return super().register_frame(jobs, job_overrides, auxiliary_targets, **overrides)
 
     monkeypatch.setattr(registration_module.FrameRegistrarFactory, "make",
                         staticmethod(lambda config, workers: GatedFrameRegistrar(config, workers)))

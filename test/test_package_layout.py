@@ -2,9 +2,12 @@
 """The installed package looks like a ROS package: ament index, share files, executables, parameter files."""
 from __future__ import annotations
 
+import fnmatch
 import importlib
 import importlib.metadata
 import pathlib
+import runpy
+import subprocess
 import xml.etree.ElementTree as ET
 
 import yaml
@@ -33,6 +36,34 @@ def test_package_manifests():
     assert msgs.findtext("name") == "xdrr_msgs"
     assert msgs.findtext("member_of_group") == "rosidl_interface_packages"
     assert msgs.find("export/build_type").text == "ament_cmake"
+
+
+def _setup_keywords(monkeypatch):
+    """The keywords setup.py gives ``setuptools.setup`` (run from the repository root, nothing built)."""
+    import setuptools
+
+    got = {}
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(setuptools, "setup", lambda **kw: got.update(kw))
+    runpy.run_path(str(ROOT / "setup.py"), run_name="__main__")
+    return got
+
+
+def test_setup_ships_every_data_file_the_package_holds(monkeypatch):
+    """A non-editable install (colcon, a wheel) carries only what setup.py names: every file tracked under the
+    package that is not Python or an extension's source is matched by ``package_data``, every pattern matches
+    a file, and every parameter file goes to share/ (a non-rigid calibration was once left out)."""
+    kw = _setup_keywords(monkeypatch)
+    tracked = subprocess.run(["git", "ls-files", "xdrr_ros", "config"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.split()
+    sources = {f for ext in kw["ext_modules"] for f in [*ext.sources, *ext.depends]}
+    data = [f for f in tracked if f.startswith("xdrr_ros/") and not f.endswith(".py") and f not in sources]
+    patterns = {pkg.replace(".", "/") + "/" + g for pkg, globs in kw["package_data"].items() for g in globs}
+    assert data, "no data files found"
+    assert [f for f in data if not any(fnmatch.fnmatch(f, p) for p in patterns)] == []
+    assert [p for p in patterns if not any(fnmatch.fnmatch(f, p) for f in data)] == []
+    shared = {f for dest, files in kw["data_files"] if dest.endswith("/config") for f in files}
+    assert shared == {f for f in tracked if f.startswith("config/")}
 
 
 def test_console_scripts_point_at_mains():

@@ -36,6 +36,24 @@ def test_spine_registrar_gives_the_same_results_in_workers():
         assert a[lv].evaluations == b[lv].evaluations
 
 
+def test_spine_registrar_gives_each_task_its_own_auxiliary_targets():
+    """A second target goes with its own task only: T2's, drawn 4 mm off and weighted 10, pulls T2's fit
+    there; T1, without one, registers on its target alone."""
+    m = synthetic_vertebra()
+    views = ap_lat_views(64, 110.0)
+    gt = world_pose((0.0, 0.0, 0.0), (0, 0, 0))
+    off = gt @ pose_vector_to_matrix([4.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    r = MeshDRRRenderer(views)
+    r.add_object("v", m.mesh)
+    target, elsewhere = r.render("v", gt[None])[0], r.render("v", off[None])[0]
+    start = gt @ pose_vector_to_matrix([2.0, -1.0, 1.0, 2.0, -2.0, 2.0])
+    cfg = RegistrationConfig(max_evaluations=600, restarts=0, auxiliary_metric="NCC", auxiliary_weight=10.0)
+    with SpineRegistrar(cfg, {lv: (m.mesh, m.landmarks_local, None) for lv in ("T1", "T2")}) as reg:
+        res = reg.register_all([(lv, views, target, start) for lv in ("T1", "T2")], auxiliary_targets={"T2": elsewhere})
+    assert np.linalg.norm(res["T1"].pose[:3, 3] - gt[:3, 3]) < 1.0
+    assert np.linalg.norm(res["T2"].pose[:3, 3] - off[:3, 3]) < 1.0
+
+
 def test_spine_registrar_workers_that_cannot_start_fail_the_constructor_at_once():
     import time
 
@@ -145,7 +163,7 @@ def test_update_spine_follows_a_small_motion():
 def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
     """Every vertebra is re-registered from its last pose with the update's search at its own last shape
     coefficients held fixed (a vertebra without them: the model as added); the new models keep that shape;
-    auxiliary targets go with their own level's task."""
+    the X-ray patches are handed on to the registrar."""
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.registration import RegistrationResult
     from xdrr_ros.spine import spine_statistics
@@ -157,21 +175,20 @@ def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
     calls = []
 
     class Recorder:
-        def register_all(self, tasks, task_overrides=None, **overrides):
-            calls.append((tasks, task_overrides, overrides))
+        def register_all(self, tasks, task_overrides=None, auxiliary_targets=None, **overrides):
+            calls.append((tasks, task_overrides, overrides, auxiliary_targets))
             return {lv: RegistrationResult.skipped(pose, "recorded") for lv, _, _, pose in tasks}
 
     targets = {lv: ([], np.zeros((2, 4, 4))) for lv in last}
     new, _, _, _ = update_spine(spine_statistics(ct), Recorder(), last, targets, seed=7)
-    (tasks, per_task, overrides), = calls
-    assert [t[0] for t in tasks] == ["T7", "T8"] and overrides == {"seed": 7}
+    (tasks, per_task, overrides, aux), = calls
+    assert [t[0] for t in tasks] == ["T7", "T8"] and overrides == {"seed": 7} and aux is None
     assert per_task["T7"] == {**UPDATE_SEARCH, "fixed_shape": (0.5, -1.0)}
     assert per_task["T8"] == {**UPDATE_SEARCH, "fixed_shape": ()}
     np.testing.assert_array_equal(new["T7"].shape_coefficients, [0.5, -1.0])
-    xray = np.ones((2, 4, 4), np.float32)                  # a level's X-ray patches go with its own task only
-    update_spine(spine_statistics(ct), Recorder(), last, targets, seed=7, auxiliary_targets={"T8": xray})
-    per_task = calls[-1][1]
-    assert per_task["T8"]["auxiliary_targets"] is xray and "auxiliary_targets" not in per_task["T7"]
+    xray = {"T8": np.ones((2, 4, 4), np.float32)}
+    update_spine(spine_statistics(ct), Recorder(), last, targets, seed=7, auxiliary_targets=xray)
+    assert calls[-1][3] is xray
 
 
 def test_registration_targets_crop_about_the_models_translated_or_oracle():

@@ -109,3 +109,30 @@ def test_max_modes_caps_the_modes_and_zero_is_refused(vertebra):
     assert one.n_modes == 1
     with pytest.raises(ValueError, match="at least one mode"):
         build_shape_model("L1", vertebra.mesh, vertebra.landmarks_local, n_samples=300, seed=3, max_modes=0)
+
+
+def _level_modes_with_one_thread(label, mesh, landmarks, n_modes):
+    """level_shape_model's modes in a spawned process whose BLAS runs one thread (as a registration worker)."""
+    from xdrr_ros.anatomy.shape_model import level_shape_model
+
+    return level_shape_model(label, mesh, landmarks, n_modes).modes
+
+
+def test_level_shape_model_is_the_same_in_every_process(vertebra, monkeypatch):
+    """Shape coefficients cross process boundaries (registration workers, the spine node, a subscriber): the
+    level's shape model built in a spawned one-thread process has the same modes, signs included."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from xdrr_ros.anatomy.shape_model import SHAPE_MODEL_SEED, level_shape_model
+
+    here = level_shape_model("L1", vertebra.mesh, vertebra.landmarks_local, 4)
+    ref = build_shape_model("L1", vertebra.mesh, vertebra.landmarks_local, seed=SHAPE_MODEL_SEED, max_modes=4)
+    np.testing.assert_array_equal(here.modes, ref.modes)
+    for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        monkeypatch.setenv(k, "1")
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        there = pool.submit(_level_modes_with_one_thread, "L1", vertebra.mesh, vertebra.landmarks_local,
+                            4).result(timeout=120)
+    assert here.n_modes == 4
+    np.testing.assert_allclose(there, here.modes, atol=1e-9 * float(np.abs(here.modes).max()))

@@ -250,3 +250,16 @@ def build_shape_model(label, mesh, landmarks_local, n_samples=500, seed=0, expla
                       np.asarray(mesh.faces), modes, handle_modes, components, evals[:k], ratio[:k],
                       np.asarray(landmarks_local, float), np.einsum("nh,khi->kni", a_lm, handle_modes),
                       None if mesh.thickness is None else np.asarray(mesh.thickness))
+
+
+# The seed of the shape model that shape coefficients refer to wherever they cross a boundary (see
+# level_shape_model).
+SHAPE_MODEL_SEED = 0
+
+
+def level_shape_model(label, mesh, landmarks_local, n_modes):
+    """The shape model of level ``label`` that shape coefficients refer to wherever they are exchanged (the
+    pipeline's fits, the registration node's results and the spine node's meshes of them, the messages'
+    ``shape_coefficients``): :func:`build_shape_model` of the level's template with :data:`SHAPE_MODEL_SEED`
+    and at most ``n_modes`` modes, so every process that builds it gets the same modes."""
+    return build_shape_model(label, mesh, landmarks_local, seed=SHAPE_MODEL_SEED, max_modes=n_modes)

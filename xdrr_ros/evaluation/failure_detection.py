@@ -212,13 +212,13 @@ def _pipeline_variant_cases(d, setup, oracle, levels, trials, conditions, faults
                        if SHIFTED_FAULTS & set(faults) else {})
             inputs = {lv: FaultInputs(own[lv], own[_neighbour(order, lv)], shifted.get(lv)) for lv in levels}
             for fault in faults:
-                tasks, per_task = [], {}
+                tasks, xray_targets = [], {}
                 for lv in levels:
                     pv, tg, aux = inputs[lv].with_fault(fault, rng)
                     tasks.append((lv, pv, np.asarray(tg, np.float32), _start(fault, initial[lv], moved[lv])))
                     if aux is not None:
-                        per_task[lv] = {"auxiliary_targets": aux}
-                results = setup.registrar.register_all(tasks, per_task, seed=trial_seed)
+                        xray_targets[lv] = aux
+                results = setup.registrar.register_all(tasks, auxiliary_targets=xray_targets, seed=trial_seed)
                 rows += [_row(results[lv], cfg, d.models[lv].landmarks_world(), d.seed, lv, k, condition, fault)
                          for lv in levels]
     return rows

@@ -78,14 +78,14 @@ def pipeline_config(metric="NCC", restarts=0, calibrated=True, **kw):
 def build_setup(registration_config, n_modes=10, workers=1, targets="translator", levels=None, weights_dir=None):
     """:class:`PipelineSetup` (templates = the undeformed CT's models; one shape model per level;
     ``weights_dir``: translator weights other than the shipped ones)."""
-    from ..anatomy.shape_model import build_shape_model
+    from ..anatomy.shape_model import level_shape_model
     from ..phantom.models import ct_vertebra_models
     from ..registration.spine_registrar import SpineRegistrar
     from ..spine import spine_statistics
 
     templates = ct_vertebra_models(levels)
     stats = spine_statistics(templates)
-    shape_models = {lv: build_shape_model(lv, m.mesh, m.landmarks_local, seed=0, max_modes=n_modes)
+    shape_models = {lv: level_shape_model(lv, m.mesh, m.landmarks_local, n_modes)
                     for lv, m in templates.items()}
     registrar = SpineRegistrar(registration_config,
                                {lv: (m.mesh, m.landmarks_local, shape_models[lv]) for lv, m in templates.items()},
@@ -186,11 +186,10 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     t = time.perf_counter()
     targets = registration_targets(setup, truth, views, displays, initial)
     aux = auxiliary_targets(setup, displays, views, initial)
-    per_task = None if aux is None else {lv: {"auxiliary_targets": x} for lv, x in aux.items()}
     sec["translation"] = time.perf_counter() - t
     t = time.perf_counter()
     tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]
-    results = setup.registrar.register_all(tasks, per_task, seed=seed)
+    results = setup.registrar.register_all(tasks, auxiliary_targets=aux, seed=seed)
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     registered, weights = _registered_models(setup, initial, results)

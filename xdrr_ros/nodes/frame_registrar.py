@@ -6,7 +6,7 @@ with ``workers`` > 1 the vertebrae of a frame are spread over that many worker p
 registrar and one-thread renderer; the CMA-ES loop, serial Python, runs side by side too), with 1 they run
 in this process, the renderer sharing each batch over the CPUs. Every registration seeds its own optimiser,
 so the results are the same whatever the number of workers. For non-rigid registration each level gets a
-shape model of ``shape_modes`` modes (:func:`~xdrr_ros.anatomy.shape_model.build_shape_model` of its mesh, as
+shape model of ``shape_modes`` modes (:func:`~xdrr_ros.anatomy.shape_model.level_shape_model` of its mesh, as
 ``xdrr evaluate pipeline`` builds them). The registrar (and its workers) is made anew when a model's mesh or
 landmarks, or the number of shape modes, change (a new initial-models message with other meshes), not per
 frame.
@@ -59,14 +59,14 @@ class FrameRegistrar:
     def prepare(self):
         """Make the registrar over the current models now (renderer objects, coarse meshes, worker processes),
         so the first frame does not pay for it (call from the thread that will register)."""
-        from ..anatomy.shape_model import build_shape_model
+        from ..anatomy.shape_model import level_shape_model
         from ..registration.spine_registrar import SpineRegistrar
 
         with self._lock:
             if not self._stale:
                 return
             n = self._shape_modes
-            models = {k: (mesh, landmarks, build_shape_model(k, mesh, landmarks, seed=0, max_modes=n) if n else None)
+            models = {k: (mesh, landmarks, level_shape_model(k, mesh, landmarks, n) if n else None)
                       for k, (mesh, landmarks) in self._models.items()}
             self._shape_models = {k: m[2] for k, m in models.items() if m[2] is not None}
             self._stale = False
@@ -74,14 +74,15 @@ class FrameRegistrar:
             self._registrar.close()
         self._registrar = SpineRegistrar(self.config, models, self.workers) if models else None
 
-    def register_frame(self, jobs, job_overrides=None, **overrides):
+    def register_frame(self, jobs, job_overrides=None, auxiliary_targets=None, **overrides):
         """Every job, results in the jobs' order (SKIPPED for a label without a model). ``job_overrides``
-        {label: {field: value}} replace ``overrides`` fields for that job (a warm start's smaller search)."""
+        {label: {field: value}} replace ``overrides`` fields for that job (a warm start's smaller search);
+        ``auxiliary_targets`` {label: (V, H, W)}: the X-ray patches (``SpineRegistrar.register_all``)."""
         from ..registration import RegistrationResult
 
         self.prepare()
         known = [(k, *job) for k, job in jobs.items() if k in self._models]
-        results = self._registrar.register_all(known, job_overrides, **overrides) if known else {}
+        results = self._registrar.register_all(known, job_overrides, auxiliary_targets, **overrides) if known else {}
         return {k: results[k] if k in results else RegistrationResult.skipped(job[2], f"no model for {k}")
                 for k, job in jobs.items()}
 

@@ -314,10 +314,7 @@ class RegistrationNode(ManagedNode):
         warm = list(shapes)
         self._frames.set_shape_modes(self._shape_modes())   # the mode may have changed since the models came
         self._frames.prepare()
-        job_overrides = self._warm_overrides(shapes)
-        for label, x in xray.items():
-            job_overrides[label] = {**job_overrides.get(label, {}), "auxiliary_targets": x}
-        results = self._frames.register_frame(jobs, job_overrides, **overrides)
+        results = self._frames.register_frame(jobs, self._warm_overrides(shapes), xray, **overrides)
         for label, res in results.items():
             self.last_results[label] = (stamp, res)
         out_header = make_header(self._p("frame_id"), header.stamp)

@@ -187,7 +187,7 @@ class SpineModelNode(ManagedNode):
         """Load the levels' meshes, build their shape models (as the registration node does, about 1 s for 14
         levels) and decimate their markers now, not at the first spine (several seconds in a process of its
         own: the CT's meshes, then the decimation, ``xdrr bench markers``)."""
-        from ..anatomy.shape_model import build_shape_model
+        from ..anatomy.shape_model import level_shape_model
         from ..phantom.models import ct_vertebra_models
 
         self._library.preload()
@@ -201,8 +201,7 @@ class SpineModelNode(ManagedNode):
             except MeshUnavailableError:   # refused with its reason when its registration comes
                 continue
             if label in ct:
-                self._shape_models[label] = build_shape_model(label, mesh, ct[label].landmarks_local, seed=0,
-                                                              max_modes=n)
+                self._shape_models[label] = level_shape_model(label, mesh, ct[label].landmarks_local, n)
             self._marker_meshes.get(label, mesh, faces, self._shape_models.get(label))
 
     def close(self):

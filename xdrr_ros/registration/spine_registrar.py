@@ -106,11 +106,15 @@ class SpineRegistrar:
                                f"took over {WORKER_START_TIMEOUT_S:.0f} s)") from exc
         return pool
 
-    def register_all(self, tasks, task_overrides=None, **overrides):
+    def register_all(self, tasks, task_overrides=None, auxiliary_targets=None, **overrides):
         """{label: RegistrationResult} for tasks ``(label, patch views, targets (V, H, W), initial pose)``;
         ``overrides`` replace RegistrationConfig fields for every task, ``task_overrides`` {label: {field:
-        value}} for that task's (a warm start's smaller search)."""
-        jobs = [(lv, views, targets, pose, {**overrides, **(task_overrides or {}).get(lv, {})})
+        value}} for that task's (a warm start's smaller search); ``auxiliary_targets`` {label: (V, H, W)}: the
+        second targets of the config's ``auxiliary_weight`` (the X-ray patches; a task without one registers
+        on its targets alone)."""
+        aux = auxiliary_targets or {}
+        jobs = [(lv, views, targets, pose, {**overrides, **(task_overrides or {}).get(lv, {}),
+                                            **({"auxiliary_targets": aux[lv]} if lv in aux else {})})
                 for lv, views, targets, pose in tasks]
         if self._pool is None:
             return dict(_register_with(self._local, job) for job in jobs)

@@ -93,11 +93,9 @@ def update_spine(stats, registrar, last, targets, seed=0, motion_prior_sd_mm=MOT
     W)}: the second targets of the registrar's ``auxiliary_weight`` (the X-ray patches)."""
     sec, t = {}, time.perf_counter()
     labels = [lv for lv in last if lv in targets]
-    aux = auxiliary_targets or {}
-    per_task = {lv: {**warm_search(last[lv].shape_coefficients),
-                     **({"auxiliary_targets": aux[lv]} if lv in aux else {})} for lv in labels}
     results = registrar.register_all([(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in labels],
-                                     per_task, seed=seed)
+                                     {lv: warm_search(last[lv].shape_coefficients) for lv in labels},
+                                     auxiliary_targets, seed=seed)
     sec["registration"] = time.perf_counter() - t
     t = time.perf_counter()
     models = {lv: VertebraModel(lv, last[lv].mesh, last[lv].landmarks_local, results[lv].pose,
