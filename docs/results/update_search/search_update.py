@@ -1,3 +1,4 @@
+# Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Throw-away (2026-12-22): the update's search variants on the validation variants 200-201, timing and
 landmarks (docs/pipeline_experiments.md, "A faster update"). `python search_update.py translator|oracle
 [names]`; "base" is the module's UPDATE_SEARCH when run (the two-stage search until that day)."""
