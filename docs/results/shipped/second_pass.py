@@ -46,17 +46,17 @@ if __name__ == "__main__":
                                       final[lv].shape_coefficients) for lv in res2}
             w2 = {lv: result_weight(r) for lv, r in res2.items()}
             final2 = regularise(setup.stats, reg2, w2, centres=centres, sigma_centre_mm=SD).models
-            e = {k: err(m, truth) for k, m in (("initial", initial), ("registered", registered), ("final", final),
-                                                ("registered2", reg2), ("final2", final2))}
+            stages = {"initial": initial, "registered": registered, "final": final, "registered2": reg2,
+                      "final2": final2}
+            e = {k: err(m, truth) for k, m in stages.items()}
             for lv in initial:
                 rows.append({"seed": seed, "det": ds, "level": lv, **{k: v[lv] for k, v in e.items()}})
             print(seed, ds, {k: round(np.mean(list(v.values())), 3) for k, v in e.items()}, flush=True)
     setup.registrar.close()
     json.dump(rows, open("second_pass_validation.json", "w"))
+    names = ("registered", "final", "registered2", "final2")
     for lo, hi in ((0, 2), (2, 3), (3, 4), (4, 99)):
         sel = [r for r in rows if lo <= r["initial"] < hi]
         if sel:
-            print(f"[{lo},{hi}) n={len(sel)} " + " ".join(f"{k} {np.mean([r[k] for r in sel]):.2f}"
-                                                      for k in ("registered", "final", "registered2", "final2")))
-    print("all " + " ".join(f"{k} {np.mean([r[k] for r in rows]):.3f}" for k in ("initial", "registered", "final",
-                                                                               "registered2", "final2")))
+            print(f"[{lo},{hi}) n={len(sel)} " + " ".join(f"{k} {np.mean([r[k] for r in sel]):.2f}" for k in names))
+    print("all " + " ".join(f"{k} {np.mean([r[k] for r in rows]):.3f}" for k in ("initial",) + names))
