@@ -127,22 +127,21 @@ def test_report_reads_nested_figures():
     assert "| mean_rms_mm.isolated | NCC 0.0812, NMI 0.07 |" in text
 
 
-def test_update_spine_follows_a_small_motion():
-    """Three CT vertebrae moved together (1-2 mm, 1-1.5 deg about the spine's centre): the update's search
-    (rigid, from the last poses, coarse mesh, 2 x 2 averaged patches of 0.6 mm pixels) follows them."""
+def _moved_spine_update(levels, dv):
+    """CT vertebrae ``levels`` (the last result) moved together by ``dv`` (mm, deg) about their centre, their
+    DRRs in 128 px patches of 0.6 mm pixels as targets, through update_spine -> (motion 4x4, last, new
+    models, results, seconds)."""
     from xdrr_ros.geometry.patch import patch_views
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.spine import spine_statistics
     from xdrr_ros.spine.update import update_spine
 
     ct = ct_vertebra_models()
-    levels = ["T7", "T8", "T9"]
     last = {lv: ct[lv] for lv in levels}
-    stats = spine_statistics(last)
     centre = np.mean([ct[lv].pose[:3, 3] for lv in levels], axis=0)
     shift, unshift = np.eye(4), np.eye(4)
     shift[:3, 3], unshift[:3, 3] = centre, -centre
-    motion = shift @ pose_vector_to_matrix([1.5, -1.0, 2.0, 1.0, -1.5, 1.0]) @ unshift
+    motion = shift @ pose_vector_to_matrix(dv) @ unshift
     full = ap_lat_views(512, 300.0, isocentre=centre)
     r = MeshDRRRenderer()
     targets = {}
@@ -153,11 +152,30 @@ def test_update_spine_follows_a_small_motion():
         targets[lv] = (pv, r.render(lv, (motion @ ct[lv].pose)[None])[0])
     models = {lv: (ct[lv].mesh, ct[lv].landmarks_local, None) for lv in levels}
     with SpineRegistrar(RegistrationConfig(), models) as reg:
-        new, results, _, sec = update_spine(stats, reg, last, targets)
+        new, results, _, sec = update_spine(spine_statistics(last), reg, last, targets)
+    return motion, last, new, results, sec
+
+
+def test_update_spine_follows_a_small_motion():
+    """Three CT vertebrae moved together (1-2 mm, 1-1.5 deg about the spine's centre): the update's search
+    (rigid, from the last poses, coarse mesh, 2 x 2 averaged patches of 0.6 mm pixels) follows them."""
+    levels = ["T7", "T8", "T9"]
+    motion, last, new, _, sec = _moved_spine_update(levels, [1.5, -1.0, 2.0, 1.0, -1.5, 1.0])
     for lv in levels:
-        truth = (motion[:3, :3] @ ct[lv].landmarks_world().T).T + motion[:3, 3]
+        truth = (motion[:3, :3] @ last[lv].landmarks_world().T).T + motion[:3, 3]
         assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5, lv
     assert set(sec) == {"registration", "regularisation"}
+
+
+def test_update_beyond_its_search_says_so():
+    """A motion of 9 mm along one world axis, beyond the update's +-6 mm bound: the fits stop at the bound of a
+    translation (in the vertebra's own frame) and none is reported OK."""
+    from xdrr_ros.registration import RegistrationStatus
+
+    _, _, _, results, _ = _moved_spine_update(["T8", "T9"], [0.0, 9.0, 0.0, 0.0, 0.0, 0.0])
+    for lv, res in results.items():
+        assert res.status != RegistrationStatus.OK, (lv, res.message)
+        assert {"tx", "ty", "tz"} & set(res.at_bound), (lv, res.at_bound, res.message)
 
 
 def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
