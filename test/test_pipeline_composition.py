@@ -99,7 +99,7 @@ def core_results(weights_dir, initial, views, xrays):
     for lv, m in initial.items():
         reg.add_model(lv, m.mesh, m.landmarks_local)
         pviews = [views[n].with_patch_transform(translated[n][lv].a, tr.size, tr.size) for n in views]
-        xray = np.stack([tr.xray_patch(xrays[n].display, translated[n][lv].a) for n in views])
+        xray = np.stack([translated[n][lv].xray for n in views])
         res = reg.register(lv, pviews, np.stack([translated[n][lv].image[1] for n in views]), m.pose,
                            auxiliary_targets=xray)
         out[lv] = res.landmarks_world

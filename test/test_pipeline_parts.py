@@ -222,7 +222,8 @@ def test_registration_targets_crop_about_the_models_translated_or_oracle():
     truth = {lv: ct[lv] for lv in ("T7", "T8")}
     centre = np.mean([m.pose[:3, 3] for m in truth.values()], axis=0)
     views = dict(zip(("pa", "lat"), ap_lat_views(512, 300.0, isocentre=centre)))
-    oracle = registration_targets(SimpleNamespace(translator=None), truth, views, None, truth)
+    oracle, aux = registration_targets(SimpleNamespace(translator=None), truth, views, None, truth)
+    assert aux is None
     for lv, (pviews, images) in oracle.items():
         for pv, image in zip(pviews, images):
             np.testing.assert_allclose(pv.project(truth[lv].pose[:3, 3]), [63.5, 63.5], atol=1e-6)
@@ -231,7 +232,7 @@ def test_registration_targets_crop_about_the_models_translated_or_oracle():
             np.testing.assert_allclose(image, r.render(lv, truth[lv].pose[None])[0, 0], atol=1e-5)
     translator = Translator()
     displays = {n: np.random.default_rng(3).uniform(0.0, 1.0, (512, 512)).astype(np.float32) for n in views}
-    translated = registration_targets(SimpleNamespace(translator=translator), truth, views, displays, truth)
+    translated, _ = registration_targets(_setup(translator, 0.0), truth, views, displays, truth)
     for lv, (pviews, images) in translated.items():
         for k, n in enumerate(views):
             a = translator.crop_transform(views[n], truth[lv])
@@ -397,25 +398,32 @@ def test_xray_patches_are_the_radiograph_in_the_translators_crops():
         assert np.median(patch) < 0 < patch.max()         # bone bright: the spot above the mean, the rest below
 
 
-def test_auxiliary_targets_only_when_the_registrar_weighs_them():
-    """The pipeline's and the update's X-ray targets: None without a translator (oracle targets) or at weight
-    0; with both, each model's X-ray patches (:func:`xray_patches`)."""
+def _setup(translator, auxiliary_weight):
+    """The parts of a PipelineSetup that :func:`registration_targets` reads."""
     from types import SimpleNamespace
 
-    from xdrr_ros.evaluation.pipeline import auxiliary_targets, xray_patches
+    return SimpleNamespace(translator=translator, registrar=SimpleNamespace(config=RegistrationConfig(
+        auxiliary_weight=auxiliary_weight)))
+
+
+def test_auxiliary_targets_only_when_the_registrar_weighs_them():
+    """The pipeline's and the update's X-ray targets: None without a translator (oracle targets) or at weight
+    0; with both, each model's X-ray patches, from the translation's own crops (:func:`xray_patches` crops
+    them alike), and the translated targets are the same either way."""
+    from xdrr_ros.evaluation.pipeline import registration_targets, xray_patches
     from xdrr_ros.phantom.models import ct_vertebra_models
     from xdrr_ros.translation.translator import Translator
 
-    models = {"T8": ct_vertebra_models()["T8"]}
+    models = {lv: ct_vertebra_models()[lv] for lv in ("T8", "T9")}
     views = dict(zip(("pa", "lat"), ap_lat_views(512, 300.0, isocentre=models["T8"].pose[:3, 3])))
     displays = {n: np.random.default_rng(4).random((512, 512)).astype(np.float32) for n in views}
     translator = Translator()
 
-    def setup(tr, weight):
-        return SimpleNamespace(translator=tr, registrar=SimpleNamespace(config=RegistrationConfig(
-            auxiliary_weight=weight)))
-
-    assert auxiliary_targets(setup(None, 2.0), displays, views, models) is None
-    assert auxiliary_targets(setup(translator, 0.0), displays, views, models) is None
-    got = auxiliary_targets(setup(translator, 2.0), displays, views, models)
-    np.testing.assert_array_equal(got["T8"], xray_patches(translator, displays, views, models)["T8"])
+    assert registration_targets(_setup(None, 2.0), models, views, displays, models)[1] is None
+    plain, none = registration_targets(_setup(translator, 0.0), models, views, displays, models)
+    targets, got = registration_targets(_setup(translator, 2.0), models, views, displays, models)
+    assert none is None and set(got) == set(models)
+    want = xray_patches(translator, displays, views, models)
+    for lv in models:
+        np.testing.assert_array_equal(got[lv], want[lv])
+        np.testing.assert_array_equal(targets[lv][1], plain[lv][1])

@@ -84,10 +84,8 @@ def test_table3_targets_combined_is_the_translated_target_with_the_xray_patch_be
 
         def translate(self, display, name, view, initial, uncertainty_passes, labels):
             image = np.stack([np.full((8, 8), c + display[0, 0]) for c in (10.0, 20.0, 30.0)])
-            return {labels[0]: SimpleNamespace(a=np.eye(3) * display[0, 0], image=image, uncertainty=None)}
-
-        def xray_patch(self, display, a):
-            return np.full((8, 8), -display[0, 0])
+            return {labels[0]: SimpleNamespace(a=np.eye(3) * display[0, 0], image=image, uncertainty=None,
+                                               xray=np.full((8, 8), -display[0, 0]))}
 
     p = np.hstack([np.eye(3), np.zeros((3, 1))])
     views = {"pa": ProjectionModel(p, 16, 16), "lat": ProjectionModel(p, 16, 16)}

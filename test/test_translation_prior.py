@@ -102,7 +102,7 @@ def test_a_prior_guided_translator_sees_the_models_priors(prior_weights):
     image = np.random.default_rng(0).random((256, 256)).astype(np.float32)
     crops = t.crops(image, "pa", view, models, labels=["T8"])
     assert list(crops) == ["T8"]
-    x, a = crops["T8"]
+    x, a, _ = crops["T8"]
     r = MeshDRRRenderer(backend="cpu")
     for lv, m in models.items():
         r.add_object(lv, m.mesh)

@@ -48,7 +48,7 @@ def test_shipped_weights_crop_upright_vertebrae(translator):
     model = ct_vertebra_models(["T8"])["T8"]
     view = biplanar_views()["lat"]
     image = np.zeros((view.height, view.width), np.float32)
-    _, a = translator.crops(image, "lat", view, {"T8": model})["T8"]
+    _, a, _ = translator.crops(image, "lat", view, {"T8": model})["T8"]
     np.testing.assert_allclose(a, vertebra_patch_transform(view, model, translator.size, align=True)[0])
     assert not np.allclose(a, vertebra_patch_transform(view, model, translator.size)[0])
 
@@ -140,5 +140,7 @@ def test_each_view_is_fed_the_input_high_pass_its_weights_were_trained_with(tmp_
     for name, sigma in translator.highpass_px.items():
         view = views[name]
         image = np.random.default_rng(2).uniform(0, 1, (view.height, view.width)).astype(np.float32)
-        x, a = translator.crops(image, name, view, {"T8": model})["T8"]
+        x, a, xray = translator.crops(image, name, view, {"T8": model})["T8"]
         np.testing.assert_array_equal(x, normalise_patch(crop_patch(image, a, 32), True, sigma)[None])
+        np.testing.assert_array_equal(xray, translator.xray_patch(image, a))   # the same crop, no high-pass
+        assert np.array_equal(xray, x[0]) == (sigma == 0)

@@ -88,13 +88,11 @@ def _write_outputs(out, summary, fitted_models, initial_models, xrays, views, mo
 def _translate(translator, xrays, views, initial_models, seed):
     """{level: (patch views, middle channels (V, S, S), X-ray patches (V, S, S))} and a line saying what the
     translator is and what it never saw."""
-    from .evaluation.pipeline import translated_targets, xray_patches
+    from .evaluation.pipeline import translated_targets
     from .geometry.projection import VIEW_NAMES
 
     displays = {n: xrays[n].display for n in VIEW_NAMES}
     targets = translated_targets(translator, displays, views, initial_models)
-    xray = xray_patches(translator, displays, views, initial_models)
-    targets = {lv: (*t, xray[lv]) for lv, t in targets.items()}
     meta = translator.metadata[VIEW_NAMES[0]]
     kind = "prior-guided " if translator.prior_input else ""
     line = (f"translator: shipped {kind}weights ({', '.join(VIEW_NAMES)}), {translator.size} px patches, the X-ray "

@@ -59,13 +59,14 @@ def _crops(condition, translator, oracle, displays, views, models, truth, labels
     DRRs of ``truth`` ({label: ground truth}) rendered with ``oracle``; the X-ray patches when ``xray``."""
     from .pipeline import oracle_targets, translated_targets, xray_patches
 
-    chosen = {lv: models[lv] for lv in labels}
     if condition == "translated":
         targets = translated_targets(translator, displays, views, models, list(labels))
     else:
+        chosen = {lv: models[lv] for lv in labels}
         targets = oracle_targets(truth, views, chosen, translator.size, translator.crop_transform, oracle)
-    aux = xray_patches(translator, displays, views, chosen) if xray else {}
-    return {lv: (*targets[lv], aux.get(lv)) for lv in labels}
+        patches = xray_patches(translator, displays, views, chosen)
+        targets = {lv: (*t, patches[lv]) for lv, t in targets.items()}
+    return {lv: (*targets[lv][:2], targets[lv][2] if xray else None) for lv in labels}
 
 
 def _neighbour(order, level):

@@ -11,7 +11,7 @@ validation seeds; its standard radiographs, :func:`~xdrr_ros.translation.dataset
    (``targets='oracle'``: the ground-truth DRR of the varied mesh instead, a diagnostic upper bound);
 4. non-rigid registration (t, r, s, shape modes of the level's MLS + PCA model built on the template) of
    every vertebra, NCC, both views (:class:`~xdrr_ros.registration.spine_registrar.SpineRegistrar`); with
-   ``auxiliary_weight`` > 0 plus that weight x NCC_GRAD against the X-ray patch itself (:func:`xray_patches`);
+   ``auxiliary_weight`` > 0 plus that weight x NCC_GRAD against the X-ray patch itself (the translator's crop);
 5. regularisation: the spine model fitted to the registered landmarks weighted by confidence, with the
    step-1 detections as a second observation of each body centre (SD sigma).
 
@@ -119,35 +119,33 @@ def oracle_targets(truth, views, initial, size, crop_transform=None, renderer=No
 
 
 def translated_targets(translator, displays, views, initial, labels=None):
-    """{level: (patch views, middle channels (V, S, S))} from the translator, of ``labels`` (default: every
-    level of ``initial``; the others are then only a prior-guided translator's neighbours)."""
+    """{level: (patch views, middle channels (V, S, S), X-ray patches (V, S, S))} from the translator, of
+    ``labels`` (default: every level of ``initial``; the others are then only a prior-guided translator's
+    neighbours); the X-ray patches are the same crops (``TranslatedPatch.xray``)."""
     size = translator.size
     tr = {n: translator.translate(displays[n], n, views[n], initial, labels=labels) for n in VIEW_NAMES}
     return {lv: ([views[n].with_patch_transform(tr[n][lv].a, size, size) for n in VIEW_NAMES],
-                 np.stack([tr[n][lv].image[1] for n in VIEW_NAMES])) for lv in (labels or initial)}
+                 np.stack([tr[n][lv].image[1] for n in VIEW_NAMES]),
+                 np.stack([tr[n][lv].xray for n in VIEW_NAMES])) for lv in (labels or initial)}
 
 
 def xray_patches(translator, displays, views, models):
     """{level: X-ray patches (V, S, S)}: each view's radiograph cropped as the translator crops it
-    (``Translator.xray_patch``) -- the auxiliary targets of ``RegistrationConfig.auxiliary_weight``."""
+    (``Translator.xray_patch``), for targets the translator did not make (oracle DRRs in its crops)."""
     return {lv: np.stack([translator.xray_patch(displays[n], translator.crop_transform(views[n], m))
                           for n in VIEW_NAMES]) for lv, m in models.items()}
 
 
-def auxiliary_targets(setup, displays, views, models):
-    """:func:`xray_patches` about ``models`` when the setup's registrar weighs them (a translator and
-    ``auxiliary_weight`` > 0), else None."""
-    if setup.translator is None or setup.registrar.config.auxiliary_weight <= 0:
-        return None
-    return xray_patches(setup.translator, displays, views, models)
-
-
 def registration_targets(setup, truth, views, displays, models):
-    """{level: (patch views, targets)} about ``models``: the translator's middle channels of ``displays``, or
-    the ground-truth DRRs of ``truth`` when the setup has no translator (oracle targets)."""
+    """({level: (patch views, targets)}, auxiliary targets) about ``models``: the translator's middle channels
+    of ``displays`` and, when the setup's registrar weighs them (``auxiliary_weight`` > 0), the X-ray patches
+    of the same crops {level: (V, S, S)}, else None; without a translator the ground-truth DRRs of ``truth``
+    (oracle targets) and None."""
     if setup.translator is None:
-        return oracle_targets(truth, views, models, 128)
-    return translated_targets(setup.translator, displays, views, models)
+        return oracle_targets(truth, views, models, 128), None
+    translated = translated_targets(setup.translator, displays, views, models)
+    aux = ({lv: t[2] for lv, t in translated.items()} if setup.registrar.config.auxiliary_weight > 0 else None)
+    return {lv: t[:2] for lv, t in translated.items()}, aux
 
 
 def _registered_models(setup, initial, results):
@@ -184,8 +182,7 @@ def run_pipeline_once(setup, truth, views, displays, seed, detection_sd_mm):
     centres, initial = initial_spine(setup, truth, seed, detection_sd_mm)
     sec["initialisation"] = time.perf_counter() - t
     t = time.perf_counter()
-    targets = registration_targets(setup, truth, views, displays, initial)
-    aux = auxiliary_targets(setup, displays, views, initial)
+    targets, aux = registration_targets(setup, truth, views, displays, initial)
     sec["translation"] = time.perf_counter() - t
     t = time.perf_counter()
     tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]

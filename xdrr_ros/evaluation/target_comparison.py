@@ -52,7 +52,7 @@ def _targets(translator, displays, views, label, initial, uncertainty):
         out = translator.translate(displays[name], name, view, initial, uncertainty_passes=uncertainty,
                                    labels=[label])[label]
         pviews.append(view.with_patch_transform(out.a, size, size))
-        xray.append(translator.xray_patch(displays[name], out.a))
+        xray.append(out.xray)
         trans.append(out.image[1])
         sd.append(None if out.uncertainty is None else out.uncertainty[1])
     weights = uncertainty_weights(np.stack(sd)) if uncertainty else None

@@ -57,11 +57,10 @@ def update_once(setup, last, data, displays, seed):
     """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
     with the pipeline's registrar -> (final models, results, regularisation, seconds per stage)."""
     from ..spine.update import update_spine
-    from .pipeline import auxiliary_targets, registration_targets
+    from .pipeline import registration_targets
 
     t = time.perf_counter()
-    targets = registration_targets(setup, data.models, data.views, displays, last)
-    aux = auxiliary_targets(setup, displays, data.views, last)
+    targets, aux = registration_targets(setup, data.models, data.views, displays, last)
     translation_s = time.perf_counter() - t
     models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed,
                                              auxiliary_targets=aux)

@@ -181,9 +181,8 @@ class TranslatorNode(ManagedNode):
                                                 int(self._p("uncertainty_passes")))
             for label in models:
                 p = patches[label]
-                xray = self.translator.xray_patch(images[v], p.a, bright) if with_xray else None
                 out.append(drr_patch_to_msg(label, v, p.image, p.a, views[v], make_header(
-                    header.frame_id, header.stamp), p.uncertainty, xray))
+                    header.frame_id, header.stamp), p.uncertainty, p.xray if with_xray else None))
         return out
 
     def _checked_set(self, matched):

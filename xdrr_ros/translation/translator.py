@@ -41,11 +41,13 @@ class TranslatorWeightsError(RuntimeError):
 @dataclass
 class TranslatedPatch:
     """One vertebra's translated patch: ``image`` (3, S, S) float32 mm, ``a`` (3x3 full px -> patch px),
-    ``uncertainty`` (3, S, S) SD in mm or None."""
+    ``uncertainty`` (3, S, S) SD in mm or None, ``xray`` (S, S) the X-ray patch of the same crop
+    (:meth:`Translator.xray_patch`: the registration's second target)."""
 
     image: np.ndarray
     a: np.ndarray
     uncertainty: np.ndarray | None = None
+    xray: np.ndarray | None = None
 
 
 def weights_path(view, weights_dir=None):
@@ -159,19 +161,21 @@ class Translator:
         return prior_patch(self._prior_renderer, patch_view, label, models)
 
     def crops(self, image, view_name, view, models, bone_bright=True, labels=None):
-        """{label: (network input (C, S, S), A)} for the models (world poses; ``labels``: only these, default
-        all) in view ``view_name``: the normalised X-ray patch, then for prior-guided weights the models'
-        :mod:`.prior` channels."""
+        """{label: (network input (C, S, S), A, X-ray patch (S, S))} for the models (world poses; ``labels``:
+        only these, default all) in view ``view_name``. The input: the normalised, high-passed X-ray patch, then
+        for prior-guided weights the models' :mod:`.prior` channels; the X-ray patch: the same crop without the
+        high-pass (:meth:`xray_patch`)."""
         from .training import to_network
 
         out = {}
         for label in models if labels is None else labels:
             a = self.crop_transform(view, models[label])
-            x = normalise_patch(crop_patch(image, a, self.size), bone_bright, self.highpass_px[view_name])[None]
+            crop = crop_patch(image, a, self.size)
+            x = normalise_patch(crop, bone_bright, self.highpass_px[view_name])[None]
             if self.prior_input:
                 prior = self._prior(view.with_patch_transform(a, self.size, self.size), label, models)
                 x = np.concatenate([x, to_network(prior)])
-            out[label] = (x, a)
+            out[label] = (x, a, normalise_patch(crop, bone_bright))
         return out
 
     def run_network(self, view_name, inputs, uncertainty_passes=0, seed=0):
@@ -211,5 +215,5 @@ class Translator:
         labels = list(crops)
         pred, sd = self.run_network(view_name, np.stack([crops[lb][0] for lb in labels]), uncertainty_passes,
                                     seed)
-        return {lb: TranslatedPatch(pred[i], crops[lb][1], None if sd is None else sd[i])
+        return {lb: TranslatedPatch(pred[i], crops[lb][1], None if sd is None else sd[i], crops[lb][2])
                 for i, lb in enumerate(labels)}
