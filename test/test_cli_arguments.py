@@ -34,6 +34,7 @@ BAD = [
     ("bench register --level Q1 --json {tmp}/r.json", "--level"),
     ("bench register --popsizes 2 --json {tmp}/r.json", "--popsizes"),
     ("bench register --field-mm 0 --json {tmp}/r.json", "--field-mm"),
+    ("bench sampler --populations 0 --json {tmp}/r.json", "--populations"),
     ("bench replay --rate 0 --json {tmp}/r.json", "--rate"),
     ("bench replay --messages 0 --json {tmp}/r.json", "--messages"),
     ("bench replay --json {tmp}", "--json"),

@@ -19,6 +19,7 @@ COMMANDS = {
     ("simulate",): ("xdrr_ros.phantom.simulate_cli", "simulate a biplanar X-ray pair with ground truth"),
     ("bench", "render"): ("xdrr_ros.benchmarks.render", "benchmark the mesh DRR renderer + metric"),
     ("bench", "register"): ("xdrr_ros.benchmarks.register", "benchmark rigid / non-rigid registration"),
+    ("bench", "sampler"): ("xdrr_ros.benchmarks.sampler", "CMA-ES ask/tell per population: pycma bounds vs BoxBounds"),
     ("bench", "replay"): ("xdrr_ros.nodes.replay_bench", "benchmark the MCAP replay's timing"),
     ("bench", "recorder-kill"): ("xdrr_ros.nodes.recorder_kill_bench", "what a recorder killed with SIGKILL loses"),
     ("bench", "two-hosts"): ("xdrr_ros.nodes.two_hosts", "benchmark the pipeline over two network namespaces"),

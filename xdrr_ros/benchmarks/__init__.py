@@ -1,5 +1,7 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
 """Benchmarks behind `xdrr bench ...` (performance numbers come from here, never from tests)."""
+import json
+import pathlib
 import statistics
 import time
 
@@ -12,6 +14,14 @@ def median_seconds(fn, repeats):
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), times
+
+
+def write_json(path, doc):
+    """Write ``doc`` as JSON to ``path`` (its folder made) and say so."""
+    out = pathlib.Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=1))
+    print(f"wrote {out}")
 
 
 def main_of(module, argv=None):

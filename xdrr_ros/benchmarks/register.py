@@ -12,7 +12,6 @@ registered model is the decimated twin (``RegistrationConfig.coarse_faces``). Pe
 from __future__ import annotations
 
 import json
-import pathlib
 import platform
 import time
 from dataclasses import asdict, replace
@@ -20,6 +19,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from .. import cli_args as check
+from . import write_json
 from ..geometry.pose import apply_transform, pose_vector_to_matrix
 from ..evaluation.errors import landmark_rms
 from ..registration import RegistrationConfig, add_registration_object, register
@@ -165,8 +165,5 @@ def run(args):
     brief = {k: doc[k] for k in ("median_seconds_rigid", "median_seconds_nonrigid", "patch_size", "counts")}
     print(json.dumps(brief, indent=1))
     if args.json:
-        out = pathlib.Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(doc, indent=1))
-        print(f"wrote {out}")
+        write_json(args.json, doc)
     return 0

@@ -5,7 +5,8 @@ Loop (pycma ask/tell): each iteration asks a population (10 by default, as the p
 candidates in both views in one batched renderer call, scores them with the per-view metric and tells pycma
 the negated Eq. 4 cost. Parameters are in natural units (mm, degrees, scale, SD) with per-parameter initial
 standard deviations (``CMA_stds``) and box bounds from the experiment (translations +-(5 + margin) mm,
-rotations +-(10 + margin) deg; pycma's BoundTransform). Stop when the parameters have stabilised: every
+rotations +-(10 + margin) deg; pycma's box transformation, applied to each population at once by
+:class:`~.box_bounds.BoxBounds`, pycma itself sampling unbounded). Stop when the parameters have stabilised: every
 coordinate's current CMA standard deviation below its tolerance (pycma's ``termination_callback``), or at
 the evaluation cap (``maxfevals``; then the result is at most LOW_CONFIDENCE); the best point is pycma's
 ``es.result``. Only pycma's own warnings are silenced.
@@ -32,6 +33,7 @@ from ..drr.renderer import GeometryBehindSourceError
 from ..geometry.pose import apply_transform
 from ..similarity import make_metric
 from .cost import Parametrisation, RegistrationCost
+from .box_bounds import BoxBounds
 from .calibration import applicable, fit_features, smoothed
 from .result import RegistrationResult, RegistrationStatus, classify, classify_calibrated, confidence_from_ncc
 
@@ -177,11 +179,12 @@ class _Accumulator:
             self.converged, self.stop_reason = run.converged, run.stop_reason + suffix
 
 
-def _cma_options(popsize, stds, lower, upper, tol, max_evals, seed):
-    """pycma options: our bounds and step sizes; stop when every CMA std is below ``tol``
-    (termination_callback) or before a population would pass ``max_evals`` (at least one population)."""
+def _cma_options(popsize, stds, box, tol, max_evals, seed):
+    """pycma options: our step sizes, no bounds (``box``, a :class:`BoxBounds`, maps the samples) but the
+    largest CMA std pycma would derive from them (:attr:`BoxBounds.max_std`); stop when every CMA std is below
+    ``tol`` (termination_callback) or before a population would pass ``max_evals`` (at least one population)."""
     return {
-        "popsize": int(popsize), "CMA_stds": list(stds), "bounds": [list(lower), list(upper)],
+        "popsize": int(popsize), "CMA_stds": list(stds), "maxstd": list(box.max_std),
         "seed": int(seed) % (2 ** 31 - 2) + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
         "tolx": 1e-12, "tolfun": 1e-12, "tolfunhist": 1e-12, "tolstagnation": 10 ** 6,
         "maxfevals": max(int(popsize), int(max_evals) // int(popsize) * int(popsize)) - 1,  # pycma: countevals > it
@@ -219,22 +222,23 @@ def _cma_run(cost, x0, stds, lower, upper, tol, popsize, max_evals, seed, free=N
 
     x0 = np.clip(x_full, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
     run = _Run(x0.copy(), np.inf)
+    box = BoxBounds(lower, upper)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", module=r"cma(\.|$)")
-        opts = _cma_options(popsize, stds, lower, upper, tol, max_evals, seed)
-        es = cma.CMAEvolutionStrategy(list(x0), 1.0, opts)
+        es = cma.CMAEvolutionStrategy(list(box.inverse(x0)), 1.0, _cma_options(popsize, stds, box, tol,
+                                                                               max_evals, seed))
         while True:
-            xs = np.asarray(es.ask())
-            f = -cost(xs)
+            samples = np.asarray(es.ask())
+            f = -cost(box(samples))
             f = np.where(np.isfinite(f), f, np.inf)
-            es.tell(list(xs), list(f))
+            es.tell(list(samples), list(f))
             run.history.append(float(f.min()))
             stop = es.stop()
             if stop:
                 break
     run.evaluations, run.iterations = int(es.result.evaluations), int(es.result.iterations)
     if np.isfinite(es.result.fbest):
-        run.best_x, run.best_f = np.asarray(es.result.xbest, dtype=float), float(es.result.fbest)
+        run.best_x, run.best_f = box(np.asarray(es.result.xbest, dtype=float)[None])[0], float(es.result.fbest)
     run.converged, run.stop_reason = _stop_reason(stop)
     return run
 
