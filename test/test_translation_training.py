@@ -42,24 +42,6 @@ def test_resumed_training_equals_an_uninterrupted_run(tmp_path):
         assert (resumed / name).stat().st_size > 0
 
 
-def test_gradient_loss_sees_edges_not_offsets_and_skips_unsupervised_pixels():
-    """A constant offset costs no gradient loss; a unit step moved by one pixel costs the two differences it
-    changes, averaged over every neighbouring pair; pairs touching an unsupervised (NaN) pixel do not count."""
-    import torch
-
-    from xdrr_ros.translation.training import gradient_l1
-
-    y = torch.zeros(1, 1, 4, 4)
-    y[..., 2:] = 1.0                                            # a step between columns 1 and 2
-    assert float(gradient_l1(y + 0.25, y)) == 0.0
-    moved = torch.zeros(1, 1, 4, 4)
-    moved[..., 3:] = 1.0                                        # the step between columns 2 and 3
-    # along the columns 4 rows x 3 pairs, two of them differ by 1 in each row; along the rows 3 x 4 pairs, none
-    assert float(gradient_l1(moved, y)) == pytest.approx(8 / 24)
-    y[..., 0, :] = float("nan")                                 # the first row unsupervised
-    assert float(gradient_l1(moved, y)) == pytest.approx(6 / (9 + 8))
-
-
 def test_target_scaling_round_trips():
     mm = np.array([0.0, 3.0, 12.0, 23.9])
     np.testing.assert_allclose(from_network(to_network(mm)), mm, atol=1e-5)

@@ -57,9 +57,6 @@ def add_arguments(parser):
                              "(xdrr_ros.translation.prior; default: the X-ray only)")
     parser.add_argument("--gan-weight", type=check.real(0.0, 1000.0), default=1.0,
                         help="adversarial loss weight (0: L1 only)")
-    parser.add_argument("--gradient-weight", type=check.real(0.0, 10000.0), default=0.0,
-                        help="weight of the L1 of the image gradients' difference, beside the L1 weight 100 "
-                             "(default 0: not used)")
     parser.add_argument("--init-from", type=check.input_path("dir"),
                         help="start the generator from this run folder's best.pt (fine-tuning)")
     parser.add_argument("--crop-alignment", choices=["vertebra", "image"], default="vertebra",
@@ -100,8 +97,7 @@ def run(args):
         use_ct_files(args.ct, args.labels)
     config = TrainConfig(view=args.view, size=args.size, ngf=args.ngf, ndf=args.ndf, batch=args.batch,
                          iterations=args.iterations, seed=args.seed, threads=args.threads,
-                         gan_weight=args.gan_weight, gradient_weight=args.gradient_weight,
-                         in_channels=1 + (PRIOR_CHANNELS if args.prior_input else 0))
+                         gan_weight=args.gan_weight, in_channels=1 + (PRIOR_CHANNELS if args.prior_input else 0))
     out = args.out or cache_dir() / "translator_runs" / f"{args.view}-{args.size}-{args.ngf}"
     seeds = ds.training_seeds(args.train_variants)
     progress = not args.no_progress
@@ -137,8 +133,7 @@ def run(args):
                 "train_seeds": list(seeds), "validation_seeds": list(ds.VALIDATION_SEEDS),
                 "held_out_levels": list(ds.HELD_OUT_LEVELS), "train_levels": train_levels,
                 "best_iteration": best["iteration"], "val_l1_mm": best["val_l1_mm"],
-                "iterations": args.iterations, "gan_weight": args.gan_weight,
-                "gradient_weight": args.gradient_weight, "shift_mm": args.shift_mm,
+                "iterations": args.iterations, "gan_weight": args.gan_weight, "shift_mm": args.shift_mm,
                 "context_shift_mm": args.context_shift_mm, "mirror": args.mirror,
                 "elastic_px": args.elastic_px,
                 "init_from": args.init_from, "crop_alignment": args.crop_alignment,

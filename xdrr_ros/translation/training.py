@@ -4,11 +4,9 @@
 Losses (Isola et al.): generator ``BCE(D(x, G(x)), 1) + l1_weight * |G(x) - y|_1``, discriminator
 ``(BCE(D(x, y), 1) + BCE(D(x, G(x)), 0)) / 2``; the L1 term over the supervised target pixels only (NaN:
 unsupervised, the strict hold-out of :class:`~.dataset.PairSampler`; the discriminator sees the generator's
-own output there); ``gradient_weight`` > 0 adds ``gradient_weight * |dG(x) - dy|_1`` over the differences
-of neighbouring supervised pixels along both image axes (a gradient-difference loss: edges, which the
-registration's similarity rests on, weigh beside the values); Adam (lr 2e-4, beta1 0.5), constant for the
-first half of the iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by
-:func:`to_network` (0 mm -> -1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
+own output there); Adam (lr 2e-4, beta1 0.5), constant for the first half of the
+iterations then linearly to 0. Targets are DRR values in mm mapped to [-1, 1] by :func:`to_network` (0 mm ->
+-1, ``DRR_SCALE_MM`` -> +1, clipped: only grazing silhouette pixels exceed it).
 
 Runs on the GPU when torch sees one (CUDA), else on the CPU. A run lives in one folder: ``checkpoint.pt``
 (everything needed to resume: both networks, both optimisers, the iteration, the random states, the
@@ -43,7 +41,6 @@ class TrainConfig:
     beta1: float = 0.5
     l1_weight: float = 100.0
     gan_weight: float = 1.0   # 0: L1 only (the discriminator is not trained)
-    gradient_weight: float = 0.0   # the L1 of the image gradients' difference (0: not used)
     validate_every: int = 250
     seed: int = 0
     threads: int = 0          # torch threads; 0: all cores
@@ -119,12 +116,9 @@ class _Run:
         fake = self.g(x)
         supervised = torch.isfinite(y)
         loss_l1 = (fake - torch.nan_to_num(y)).abs()[supervised].mean()
-        loss_pixels = config.l1_weight * loss_l1
-        if config.gradient_weight:
-            loss_pixels = loss_pixels + config.gradient_weight * gradient_l1(fake, y)
         if not config.gan_weight:
             self.opt_g.zero_grad(set_to_none=True)
-            loss_pixels.backward()
+            (config.l1_weight * loss_l1).backward()
             self.opt_g.step()
             return float(loss_l1.detach()), 0.0, 0.0
         y = torch.where(supervised, y, fake.detach())   # the discriminator sees no unsupervised pixel as real
@@ -137,24 +131,9 @@ class _Run:
         self.opt_g.zero_grad(set_to_none=True)
         logit = self.d(x, fake)
         loss_gan = F.binary_cross_entropy_with_logits(logit, torch.ones_like(logit))
-        (config.gan_weight * loss_gan + loss_pixels).backward()
+        (config.gan_weight * loss_gan + config.l1_weight * loss_l1).backward()
         self.opt_g.step()
         return float(loss_l1.detach()), float(loss_gan.detach()), float(loss_d.detach())
-
-
-def gradient_l1(fake, y):
-    """Mean |difference| of the neighbouring-pixel differences of ``fake`` and ``y`` (N, C, H, W) along
-    both image axes, over the pairs whose two pixels are supervised (finite in ``y``)."""
-    import torch
-
-    terms = []
-    for dim in (2, 3):
-        n = y.shape[dim] - 1
-        dy = y.narrow(dim, 1, n) - y.narrow(dim, 0, n)
-        df = fake.narrow(dim, 1, n) - fake.narrow(dim, 0, n)
-        ok = torch.isfinite(dy)
-        terms.append((df - torch.nan_to_num(dy)).abs()[ok])
-    return torch.cat(terms).mean()
 
 
 def validation_l1_mm(generator, inputs, targets, batch=16):
