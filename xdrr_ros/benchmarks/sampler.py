@@ -25,9 +25,9 @@ def _bounds(mode, n_modes):
     from dataclasses import replace
 
     from ..evaluation.pipeline import pipeline_config
-    from ..registration.optimiser import _Search
+    from ..registration.optimiser import SearchSpace
 
-    search = _Search.of(replace(pipeline_config(), mode=mode), n_modes)
+    search = SearchSpace.of(replace(pipeline_config(), mode=mode), n_modes)
     return search.lower, search.upper, search.stds
 
 

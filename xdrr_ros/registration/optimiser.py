@@ -265,7 +265,7 @@ def _unprojected_view(renderer, name, views, pose, param):
 
 
 @dataclass(frozen=True)
-class _Search:
+class SearchSpace:
     """The search space of one registration: layout, start, bounds, step sizes and tolerances (dv units)."""
 
     param: Parametrisation
@@ -460,7 +460,7 @@ def register(renderer, name, views, targets, initial_pose, config=None, *, weigh
     problem = problem or _shape_problem(cfg, shape_model)
     if problem:
         return RegistrationResult.failed(initial_pose, problem)
-    search = _Search.of(cfg, 0 if shape_model is None else shape_model.n_modes)
+    search = SearchSpace.of(cfg, 0 if shape_model is None else shape_model.n_modes)
     if cfg.max_evaluations is None:
         cfg = replace(cfg, max_evaluations=250 * search.param.size)
     try:
