@@ -69,6 +69,21 @@ def test_bounded_cma_run_is_pycmas_own_bounded_run():
     assert np.all(own[1] >= LOWER) and np.all(own[1] <= UPPER)
 
 
+def test_sampler_benchmark_times_two_runs_that_ask_the_same_populations(tmp_path):
+    """``xdrr bench sampler`` times the optimiser's own run against pycma bounding it, and says the two asked
+    the same populations (the comparison is of one computation)."""
+    import json
+
+    from xdrr_ros.cli import main
+
+    out = tmp_path / "sampler.json"
+    assert main(["bench", "sampler", "--populations", "4", "--repeats", "1", "--json", str(out)]) == 0
+    cases = json.loads(out.read_text())["cases"]
+    assert set(cases) == {"rigid_scale", "nonrigid_10_modes"}
+    assert [c["parameters"] for c in cases.values()] == [7, 17]
+    assert all(c["same_populations"] and c["ratio"] > 0 for c in cases.values())
+
+
 def test_box_bounds_refuse_an_empty_box():
     with pytest.raises(ValueError, match="lower < upper"):
         BoxBounds([0.0, 1.0], [1.0, 1.0])

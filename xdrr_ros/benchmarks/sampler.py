@@ -1,7 +1,8 @@
 # Copyright 2026 xdrr_ros authors. Apache-2.0.
-"""``xdrr bench sampler --json OUT``: the optimiser's own cost per CMA-ES population (ask + tell), pycma
-keeping the box bounds itself (the baseline: one solution at a time) against :class:`BoxBounds` mapping
-each population at once, in the same process.
+"""``xdrr bench sampler --json OUT``: the optimiser's own cost per CMA-ES population (ask, tell and the bounds;
+the objective is trivial): ``registration.optimiser._cma_run`` (:class:`BoxBounds` mapping each population
+at once) against the same run with pycma keeping the bounds itself (the baseline: one solution at a time),
+in the same process.
 
 Case: the pipeline's registration bounds and step sizes (rigid + scale, 7 parameters, and non-rigid with 10
 shape modes, 17), population 10, a quadratic objective whose optimum lies beyond a bound
@@ -18,6 +19,7 @@ import numpy as np
 from .. import cli_args as check
 from . import write_json
 from ..registration.box_bounds import BoxBounds
+from ..registration.optimiser import SearchSpace, _cma_options, _cma_run
 
 
 def _bounds(mode, n_modes):
@@ -25,37 +27,38 @@ def _bounds(mode, n_modes):
     from dataclasses import replace
 
     from ..evaluation.pipeline import pipeline_config
-    from ..registration.optimiser import SearchSpace
 
     search = SearchSpace.of(replace(pipeline_config(), mode=mode), n_modes)
     return search.lower, search.upper, search.stds
 
 
-def _run(lower, upper, stds, populations, seed, sampler):
-    """(seconds of ask + tell, populations asked (inside the box)) of one run with ``sampler`` 'pycma' | 'box'."""
+def _pycma_bounded_run(cost, x0, stds, lower, upper, tol, popsize, max_evals, seed):
+    """The baseline: the optimiser's run with pycma holding the bounds itself (one solution at a time), as
+    ``_cma_run`` did before :class:`BoxBounds`; the same options otherwise."""
     import cma
 
-    box = BoxBounds(lower, upper)
+    opts = {**_cma_options(popsize, stds, BoxBounds(lower, upper), tol, max_evals, seed),
+            "bounds": [list(lower), list(upper)]}
+    es = cma.CMAEvolutionStrategy(list(x0), 1.0, opts)
+    while not es.stop():
+        xs = np.asarray(es.ask())
+        es.tell(list(xs), list(-cost(xs)))
+
+
+def _run(lower, upper, stds, populations, seed, sampler):
+    """(seconds, populations asked (inside the box)) of one run of ``populations`` populations of 10:
+    ``sampler`` 'box' is the optimiser's own ``_cma_run``, 'pycma' the baseline."""
     target = upper + 0.5 * (upper - lower) * np.linspace(-1.0, 1.0, len(lower))
-    opts = {"popsize": 10, "CMA_stds": list(stds), "seed": seed, "verbose": -9, "verb_log": 0,
-            "tolx": 1e-12, "tolfun": 1e-12, "tolfunhist": 1e-12, "tolstagnation": 10 ** 6}
-    x0 = (lower + upper) / 2
-    if sampler == "pycma":
-        es, to_box = cma.CMAEvolutionStrategy(list(x0), 1.0, {**opts, "bounds": [list(lower), list(upper)]}), None
-    else:
-        es, to_box = cma.CMAEvolutionStrategy(list(box.inverse(x0)), 1.0, {**opts, "maxstd": list(box.max_std)}), box
-    asked, seconds = [], 0.0
-    for _ in range(populations):
-        t0 = time.perf_counter()
-        samples = np.asarray(es.ask())
-        xs = samples if to_box is None else to_box(samples)
-        seconds += time.perf_counter() - t0
-        f = np.sum((xs - target) ** 2, axis=1)
-        t0 = time.perf_counter()
-        es.tell(list(samples), list(f))
-        seconds += time.perf_counter() - t0
-        asked.append(xs)
-    return seconds, asked
+    asked = []
+
+    def cost(xs):
+        asked.append(np.array(xs))
+        return -np.sum((xs - target) ** 2, axis=1)
+
+    run = _cma_run if sampler == "box" else _pycma_bounded_run
+    t0 = time.perf_counter()
+    run(cost, (lower + upper) / 2, stds, lower, upper, np.full(len(lower), 1e-12), 10, 10 * populations, seed)
+    return time.perf_counter() - t0, asked
 
 
 def add_arguments(parser):
@@ -80,7 +83,8 @@ def run(args):
                 runs = {s: _run(lower, upper, stds, args.populations, args.seed + k, s) for s in times}
                 for s, (sec, _) in runs.items():
                     times[s].append(sec / args.populations)
-                same &= all(np.array_equal(a, b) for a, b in zip(runs["pycma"][1], runs["box"][1]))
+                (_, a), (_, b) = runs["pycma"], runs["box"]
+                same &= len(a) == len(b) == args.populations and all(map(np.array_equal, a, b))
         med = {s: float(np.median(t)) for s, t in times.items()}
         doc["cases"][name] = {"parameters": len(lower), "median_ms_per_population_pycma_bounds": 1e3 * med["pycma"],
                               "median_ms_per_population_box_bounds": 1e3 * med["box"],

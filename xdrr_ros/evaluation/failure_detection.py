@@ -63,9 +63,9 @@ def _crops(condition, translator, oracle, displays, views, models, truth, labels
         targets = translated_targets(translator, displays, views, models, list(labels))
     else:
         chosen = {lv: models[lv] for lv in labels}
-        targets = oracle_targets(truth, views, chosen, translator.size, translator.crop_transform, oracle)
-        patches = xray_patches(translator, displays, views, chosen)
-        targets = {lv: (*t, patches[lv]) for lv, t in targets.items()}
+        patches = xray_patches(translator, displays, views, chosen) if xray else {}
+        targets = {lv: (*t, patches.get(lv)) for lv, t in
+                   oracle_targets(truth, views, chosen, translator.size, translator.crop_transform, oracle).items()}
     return {lv: (*targets[lv][:2], targets[lv][2] if xray else None) for lv in labels}
 
 
