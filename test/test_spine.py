@@ -12,6 +12,7 @@ from xdrr_ros.spine import (centres_from_picks, clinical_measures, cobb_angles, 
                             spine_statistics, triangulate)
 from xdrr_ros.spine.regularisation import expected_landmark_rms_mm
 from xdrr_ros.spine.synthetic import synthetic_spine
+from xdrr_ros.spine.update import moved_models
 
 LEVELS = [f"T{i}" for i in range(1, 13)] + ["L1", "L2"]
 
@@ -137,11 +138,6 @@ def test_detections_hold_a_low_confidence_spine_and_do_not_move_a_confident_one(
     assert moved(np.zeros(3), 0, 0.97, wrong) < 0.3          # confident: the detections barely pull
 
 
-def _moved(models, motion):
-    """``models`` with their poses composed with the world motion (4 x 4)."""
-    return {lv: VertebraModel(lv, m.mesh, m.landmarks_local, motion @ m.pose) for lv, m in models.items()}
-
-
 def test_global_motion_is_recovered_from_the_registrations_despite_a_wrong_one():
     """The spine's global motion between two pairs: a weighted rigid fit of the last landmarks onto the new
     registrations, with one vertebra 15 mm off at full confidence and one of zero weight anywhere."""
@@ -151,7 +147,7 @@ def test_global_motion_is_recovered_from_the_registrations_despite_a_wrong_one()
     centre = np.mean([m.pose[:3, 3] for m in last.values()], axis=0)
     motion = pose_vector_to_matrix([2.0, -1.5, 1.0, 1.5, -1.0, 2.0])
     motion[:3, 3] += centre - motion[:3, :3] @ centre                       # about the spine's centre
-    new = _moved(last, motion)
+    new = moved_models(last, motion)
     new["T3"].pose[:3, 3] += [15.0, 0.0, 0.0]
     new["T6"].pose[:3, 3] += [0.0, 40.0, 0.0]
     weights = {lv: 1.0 for lv in new} | {"T6": 0.0}
@@ -160,6 +156,44 @@ def test_global_motion_is_recovered_from_the_registrations_despite_a_wrong_one()
     off = np.linalg.norm(apply_transform(g, ref) - apply_transform(motion, ref), axis=1)
     assert off.max() < 0.3, off.max()         # the outlier hardly pulls (Cauchy weight)
     assert np.allclose(global_motion(last, new, {lv: 0.0 for lv in new}), np.eye(4))
+
+
+def test_detected_motion_moves_the_last_spine_onto_new_detections_without_a_twist_about_its_axis():
+    """An update's warm start from body-centre detections of the new pair: the last result moved by their rigid
+    fit. A motion of 2 mm and 1.5 deg about the spine's centre (axes across the spine), detections with 1 mm
+    noise and one 25 mm off, is recovered to 0.5 mm on average (< 1 mm at every vertebra) from 4 mm; a twist
+    about the spine's own axis, which centres of a nearly straight spine do not determine, is left out (a full
+    rigid fit of noisy centres invents one)."""
+    from scipy.spatial.transform import Rotation
+
+    from xdrr_ros.geometry.vertebra_frame import body_centre
+    from xdrr_ros.spine.update import _robust_rigid, detected_motion
+
+    last, _ = _chain(14)
+    centre = np.mean([m.pose[:3, 3] for m in last.values()], axis=0)
+    motion = pose_vector_to_matrix([2.0, -1.0, 1.0, 1.5, -1.0, 0.0])        # mm, then deg about x, y (no twist)
+    motion[:3, 3] += centre - motion[:3, :3] @ centre
+    truth = moved_models(last, motion)
+    rng = np.random.default_rng(5)
+    centres = {lv: body_centre(m.landmarks_world()) + rng.normal(0.0, 1.0, 3) for lv, m in truth.items()}
+    centres["T9"] = centres["T9"] + [25.0, 0.0, 0.0]
+    moved = moved_models(last, detected_motion(last, centres))
+    off = [np.linalg.norm(moved[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1).mean() for lv in truth]
+    before = [np.linalg.norm(last[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1).mean() for lv in truth]
+    # measured: 0.52 mm on average, 0.94 mm at worst (the ends: the rotation's error), from 4.0 (2.7-5.9) mm
+    assert np.mean(off) < 0.6 and max(off) < 1.0 and min(before) > 2.5, (off, before)
+
+    noisy = {lv: body_centre(m.landmarks_world()) + rng.normal(0.0, 2.0, 3) for lv, m in last.items()}
+    g = detected_motion(last, noisy)
+    a = np.array([body_centre(m.landmarks_world()) for m in last.values()])
+    axis = np.linalg.svd(a - a.mean(0))[2][0]
+
+    def twist_deg(m):
+        return float(np.degrees(Rotation.from_matrix(m[:3, :3]).as_rotvec() @ axis))
+
+    full = _robust_rigid(a[:, None], np.array([noisy[lv] for lv in last])[:, None], np.ones(len(a)), 4.0, 10)
+    assert abs(twist_deg(g)) < 1e-6 and abs(twist_deg(full)) > 2.0, twist_deg(full)   # measured: 0 and -5.7 deg
+    assert np.allclose(detected_motion(last, {"T1": a[0], "T2": a[1]}), np.eye(4))     # too few to fit
 
 
 def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_confident_ones():
@@ -171,7 +205,7 @@ def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_
 
     last, stats = _chain(14)
     motion = pose_vector_to_matrix([1.5, 1.0, -2.0, 1.0, 1.0, -1.0])
-    truth = _moved(last, motion)
+    truth = moved_models(last, motion)
     rng = np.random.default_rng(3)
 
     def update(new, weights, with_prediction=True):
@@ -182,7 +216,7 @@ def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_
     def error(reg, lv):
         return float(np.linalg.norm(reg.models[lv].landmarks_world() - truth[lv].landmarks_world(), axis=1).mean())
 
-    poor = _moved(last, motion)
+    poor = moved_models(last, motion)
     for m in poor.values():
         m.pose[:3, 3] += rng.normal(0.0, 4.0 / np.sqrt(3.0), 3)
     weights = {lv: confidence_weight(1, 0.6) for lv in poor}
@@ -198,7 +232,7 @@ def test_update_holds_poor_registrations_near_the_moved_last_result_and_follows_
         regularise(stats, poor, weights, predicted={lv: m.landmarks_world() for lv, m in last.items()})
 
     truth["T4"].pose[:3, 3] += [0.0, 2.0, 0.0]                     # T4 moved against the others
-    exact = _moved(truth, np.eye(4))
+    exact = moved_models(truth, np.eye(4))
     reg = update(exact, {lv: confidence_weight(0, 0.97) for lv in exact})
     assert error(reg, "T4") < 0.3 and max(reg.correction_mm.values()) < 0.3, reg.correction_mm
 

@@ -12,6 +12,10 @@ search (:func:`xdrr_ros.spine.update.warm_search`, as the registration node's wa
 of patches cropped about the
 last result; then regularised, with the last result moved by the spine's global motion as a prediction of
 every vertebra (:func:`xdrr_ros.spine.update.regularise_update`; no detections: they predate the motion).
+With ``--detections`` a detector is assumed on every new pair too: simulated body-centre detections of the
+moved spine (as the first pair's, N(0, 2 mm) per axis, seeded per update) move the last result first
+(:func:`xdrr_ros.spine.update.detected_motion`: the spine's rigid motion from them, without the ill-determined
+twist about its own axis), and enter the regularisation as in the pipeline.
 Timed: translation + registration + regularisation of the update (the simulated radiographs are formed
 before, as the C-arm would deliver them, as in :mod:`.pipeline`).
 """
@@ -53,17 +57,20 @@ def moved_variant_data(seed, motion_seed, global_mm=2.0, global_deg=1.5, relativ
     return VariantData(seed, {n: views[n] for n in VIEW_NAMES}, soft, bone, models)
 
 
-def update_once(setup, last, data, displays, seed):
+def update_once(setup, last, data, displays, seed, centres=None):
     """Warm-started update on a new pair (``data``, its radiographs ``displays`` or None for oracle targets)
-    with the pipeline's registrar -> (final models, results, regularisation, seconds per stage)."""
-    from ..spine.update import update_spine
+    with the pipeline's registrar -> (final models, results, regularisation, seconds per stage); with body-
+    centre detections of the new pair ``centres``, ``last`` is first moved by their detected motion."""
+    from ..spine.update import detected_motion, moved_models, update_spine
     from .pipeline import registration_targets
 
     t = time.perf_counter()
+    if centres is not None:
+        last = moved_models(last, detected_motion(last, centres))
     targets, aux = registration_targets(setup, data.models, data.views, displays, last)
     translation_s = time.perf_counter() - t
     models, results, reg, sec = update_spine(setup.stats, setup.registrar, last, targets, seed,
-                                             auxiliary_targets=aux)
+                                             auxiliary_targets=aux, centres=centres)
     sec = {"translation": translation_s, **sec}
     sec["total"] = sum(sec.values())
     return models, results, reg, sec
@@ -80,6 +87,11 @@ def add_arguments(parser):
     parser.add_argument("--validation", action="store_true",
                         help="the translator's first validation variant (model selection: never trained or evaluated "
                              "on) instead of the evaluation variant of --seed")
+    parser.add_argument("--detections", action="store_true",
+                        help="body-centre detections of every new pair too (simulated as the first pair's): the last "
+                             "result is moved by their detected motion before the crops and starts, and they are a "
+                             "further observation in the regularisation (default: without; the registration node's "
+                             "warm starts have none)")
 
 
 def _errors(models, truth):
@@ -89,7 +101,7 @@ def _errors(models, truth):
 
 def run(args):
     """Entry point of ``xdrr evaluate update``."""
-    from ..spine.initialisation import DEFAULT_DETECTION_SD_MM
+    from ..spine.initialisation import DEFAULT_DETECTION_SD_MM, simulate_centre_detections
     from ..spine.update import UPDATE_SEARCH
     from ..translation.dataset import case_seeds, standard_display
     from .pipeline import build_setup, landmark_stats, load_case, pipeline_config, run_pipeline_once
@@ -106,8 +118,10 @@ def run(args):
         for k in range(args.updates):
             data = moved_variant_data(seed, k + 1, with_xray=with_xray)
             displays = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if with_xray else None
-            new, results, reg, sec = update_once(setup, last, data, displays, seed + k + 1)
             new_truth = {lv: data.models[lv] for lv in last}
+            centres = (simulate_centre_detections(new_truth, DEFAULT_DETECTION_SD_MM, seed=1000 * seed + k + 1)
+                       if args.detections else None)
+            new, results, reg, sec = update_once(setup, last, data, displays, seed + k + 1, centres)
             rows.append({"update": k + 1, "before": landmark_stats(_errors(last, new_truth)),
                          "after": landmark_stats(_errors(new, new_truth)), "seconds": sec,
                          "statuses": {lv: r.status.name for lv, r in results.items()}, "corrected": reg.corrected})
@@ -119,7 +133,7 @@ def run(args):
     doc = {"seed": args.seed, "variant_seed": seed, "first_pipeline": {"landmarks": first, "seconds": sec0},
            "landmark_mean_mm": float(np.mean([r["after"]["landmark_mean_mm"] for r in rows])),
            "seconds_per_update": float(np.mean([r["seconds"]["total"] for r in rows])), "updates": rows,
-           "search": UPDATE_SEARCH, "workers": args.workers, "targets": args.targets,
+           "search": UPDATE_SEARCH, "workers": args.workers, "targets": args.targets, "detections": args.detections,
            "xray_weight": args.xray_weight}
     out = pathlib.Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
