@@ -127,14 +127,15 @@ def test_report_reads_nested_figures():
     assert "| mean_rms_mm.isolated | NCC 0.0812, NMI 0.07 |" in text
 
 
-def _moved_spine_update(levels, dv):
+def _moved_spine_update(levels, dv, detection_sd_mm=None):
     """CT vertebrae ``levels`` (the last result) moved together by ``dv`` (mm, deg) about their centre, their
     DRRs in 128 px patches of 0.6 mm pixels as targets, through update_spine -> (motion 4x4, last, new
-    models, results, seconds)."""
+    models, results, seconds). With ``detection_sd_mm``: body-centre detections of the moved vertebrae (that
+    SD, seeded) move the last result first and go to the regularisation (``xdrr evaluate update --detections``)."""
     from xdrr_ros.geometry.patch import patch_views
     from xdrr_ros.phantom.models import ct_vertebra_models
-    from xdrr_ros.spine import spine_statistics
-    from xdrr_ros.spine.update import update_spine
+    from xdrr_ros.spine import simulate_centre_detections, spine_statistics
+    from xdrr_ros.spine.update import detected_motion, moved_models, update_spine
 
     ct = ct_vertebra_models()
     last = {lv: ct[lv] for lv in levels}
@@ -151,8 +152,12 @@ def _moved_spine_update(levels, dv):
         r.set_views(pv)
         targets[lv] = (pv, r.render(lv, (motion @ ct[lv].pose)[None])[0])
     models = {lv: (ct[lv].mesh, ct[lv].landmarks_local, None) for lv in levels}
+    start, centres = last, None
+    if detection_sd_mm is not None:
+        centres = simulate_centre_detections(moved_models(last, motion), detection_sd_mm, seed=3)
+        start = moved_models(last, detected_motion(last, centres))
     with SpineRegistrar(RegistrationConfig(), models) as reg:
-        new, results, _, sec = update_spine(spine_statistics(last), reg, last, targets)
+        new, results, _, sec = update_spine(spine_statistics(last), reg, start, targets, centres=centres)
     return motion, last, new, results, sec
 
 
@@ -176,6 +181,20 @@ def test_update_beyond_its_search_says_so():
     for lv, res in results.items():
         assert res.status != RegistrationStatus.OK, (lv, res.message)
         assert {"tx", "ty", "tz"} & set(res.at_bound), (lv, res.at_bound, res.message)
+
+
+def test_update_with_detections_of_the_new_pair_follows_a_motion_beyond_its_search():
+    """The same 9 mm motion with body-centre detections of the new pair (0.5 mm SD): the last result is moved by
+    their detected motion first, so the update's +-6 mm search starts near the vertebrae and follows them (measured:
+    0.19-0.34 mm, all OK; without the detections every fit stops at its bound, the test above)."""
+    from xdrr_ros.registration import RegistrationStatus
+
+    levels = ["T7", "T8", "T9"]
+    motion, last, new, results, _ = _moved_spine_update(levels, [0.0, 9.0, 0.0, 0.0, 0.0, 0.0], detection_sd_mm=0.5)
+    for lv in levels:
+        truth = (motion[:3, :3] @ last[lv].landmarks_world().T).T + motion[:3, 3]
+        assert np.linalg.norm(new[lv].landmarks_world() - truth, axis=1).mean() < 0.5, lv
+        assert results[lv].status != RegistrationStatus.FAILED and not results[lv].at_bound, (lv, results[lv].message)
 
 
 def test_update_spine_holds_each_vertebra_at_its_last_fitted_shape():
