@@ -321,6 +321,44 @@ def test_the_update_runs_on_the_evaluation_variant_or_the_first_validation_one(m
     assert chosen == [case]
 
 
+def test_the_update_with_detections_crops_and_starts_about_the_last_result_moved_onto_them(monkeypatch):
+    """``xdrr evaluate update --detections``' step: the new pair's body centres (here the last result's, 5 mm
+    along x) move the last result before the crops, and the update starts from it and regularises with them;
+    without detections the last result is used as it is."""
+    from types import SimpleNamespace
+
+    from xdrr_ros.anatomy.vertebra import VertebraModel
+    from xdrr_ros.evaluation import pipeline
+    from xdrr_ros.evaluation.update import update_once
+    from xdrr_ros.geometry.vertebra_frame import body_centre
+    from xdrr_ros.spine import update
+
+    v = synthetic_vertebra()
+    poses = [pose_vector_to_matrix([0.0, 2.0 * i, 30.0 * i, 2.0 * i, 0.0, 0.0]) for i in range(4)]
+    last = {lv: VertebraModel(lv, v.mesh, v.landmarks_local, p) for lv, p in zip(["T7", "T8", "T9", "T10"], poses)}
+    seen = {}
+
+    def targets(setup, truth, views, displays, models):
+        seen["cropped"] = models
+        return {}, None
+
+    def update_spine(stats, registrar, start, targets, seed, auxiliary_targets=None, centres=None):
+        seen["start"], seen["centres"] = start, centres
+        return start, {}, None, {"registration": 0.0, "regularisation": 0.0}
+
+    monkeypatch.setattr(pipeline, "registration_targets", targets)
+    monkeypatch.setattr(update, "update_spine", update_spine)
+    setup, data = SimpleNamespace(stats=None, registrar=None), SimpleNamespace(models={}, views={})
+    centres = {lv: body_centre(m.landmarks_world()) + [5.0, 0.0, 0.0] for lv, m in last.items()}
+    update_once(setup, last, data, None, 1, centres)
+    assert seen["cropped"] is seen["start"] and seen["centres"] is centres
+    for lv, m in last.items():
+        np.testing.assert_allclose(seen["start"][lv].landmarks_world(), m.landmarks_world() + [5.0, 0.0, 0.0],
+                                   atol=1e-6)
+    update_once(setup, last, data, None, 1)
+    assert seen["cropped"] is last and seen["start"] is last and seen["centres"] is None
+
+
 class _DiesWhenUnpickled:
     """Unpickled in a worker, it ends the worker's process (a worker dying before its initializer runs)."""
 

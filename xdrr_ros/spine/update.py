@@ -18,6 +18,7 @@ them to :func:`update_spine` as a further observation (``xdrr evaluate update --
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -55,7 +56,10 @@ def _robust_rigid(a, b, q, scale_mm, iterations, twist_axis=None):
         if w.sum() <= 0.0:
             return np.eye(4)
         ca, cb = w @ a.reshape(-1, 3) / w.sum(), w @ b.reshape(-1, 3) / w.sum()
-        rot = Rotation.align_vectors(b.reshape(-1, 3) - cb, a.reshape(-1, 3) - ca, weights=w)[0]
+        with warnings.catch_warnings():
+            if twist_axis is not None:   # points along one line: the twist about it is undefined and removed below
+                warnings.filterwarnings("ignore", "Optimal rotation is not uniquely", UserWarning)
+            rot = Rotation.align_vectors(b.reshape(-1, 3) - cb, a.reshape(-1, 3) - ca, weights=w)[0]
         if twist_axis is not None:
             rot = _swing(rot, twist_axis)
         m, g = rot.as_matrix(), np.eye(4)

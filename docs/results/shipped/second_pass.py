@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 from xdrr_ros.evaluation.pipeline import (build_setup, load_case, pipeline_config, registration_targets,
-                                          auxiliary_targets, initial_spine, _registered_models)
+                                          initial_spine, _registered_models)
 from xdrr_ros.anatomy.vertebra import VertebraModel
 from xdrr_ros.spine import regularise, result_weight
 from xdrr_ros.spine.initialisation import DEFAULT_DETECTION_SD_MM
@@ -31,14 +31,12 @@ if __name__ == "__main__":
         for ds in range(n_det):
             dseed = seed + 7919 * ds
             centres, initial = initial_spine(setup, truth, dseed, SD)
-            tg = registration_targets(setup, truth, views, displays, initial)
-            aux = auxiliary_targets(setup, displays, views, initial)
+            tg, aux = registration_targets(setup, truth, views, displays, initial)
             res = setup.registrar.register_all([(lv, tg[lv][0], tg[lv][1], initial[lv].pose) for lv in initial],
                                                auxiliary_targets=aux, seed=seed)
             registered, w = _registered_models(setup, initial, res)
             final = regularise(setup.stats, registered, w, centres=centres, sigma_centre_mm=SD).models
-            tg2 = registration_targets(setup, truth, views, displays, final)
-            aux2 = auxiliary_targets(setup, displays, views, final)
+            tg2, aux2 = registration_targets(setup, truth, views, displays, final)
             res2 = setup.registrar.register_all([(lv, tg2[lv][0], tg2[lv][1], final[lv].pose) for lv in final],
                                                 {lv: warm_search(final[lv].shape_coefficients) for lv in final},
                                                 aux2, seed=seed + 1)

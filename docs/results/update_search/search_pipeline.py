@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 from xdrr_ros.evaluation.pipeline import (build_setup, load_case, pipeline_config, registration_targets,
-                                          auxiliary_targets, initial_spine, _registered_models)
+                                          initial_spine, _registered_models)
 from xdrr_ros.spine import regularise
 from xdrr_ros.spine.initialisation import DEFAULT_DETECTION_SD_MM
 from xdrr_ros.translation.dataset import case_seeds
@@ -37,8 +37,7 @@ if __name__ == "__main__":
     for seed in case_seeds(0, 2, True):
         truth, views, displays = load_case(seed, setup.templates, kind == "translator")
         centres, initial = initial_spine(setup, truth, seed, DEFAULT_DETECTION_SD_MM)
-        targets = registration_targets(setup, truth, views, displays, initial)
-        aux = auxiliary_targets(setup, displays, views, initial)
+        targets, aux = registration_targets(setup, truth, views, displays, initial)
         per_task = None if aux is None else {lv: {"auxiliary_targets": x} for lv, x in aux.items()}
         tasks = [(lv, targets[lv][0], targets[lv][1], initial[lv].pose) for lv in initial]
         for name in names:

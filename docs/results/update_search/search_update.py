@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 from xdrr_ros.evaluation.pipeline import (build_setup, load_case, pipeline_config, run_pipeline_once,
-                                          registration_targets, auxiliary_targets)
+                                          registration_targets)
 from xdrr_ros.evaluation.update import moved_variant_data, _errors
 from xdrr_ros.spine.initialisation import DEFAULT_DETECTION_SD_MM
 from xdrr_ros.translation.dataset import case_seeds, standard_display
@@ -46,8 +46,7 @@ if __name__ == "__main__":
         data = moved_variant_data(seed, 1, with_xray=targets_kind == "translator")
         disp = {n: standard_display(data, n, seed=1) for n in VIEW_NAMES} if targets_kind == "translator" else None
         t = time.perf_counter()
-        tg = registration_targets(setup, data.models, data.views, disp, last)
-        aux = auxiliary_targets(setup, disp, data.views, last)
+        tg, aux = registration_targets(setup, data.models, data.views, disp, last)
         tr_s = time.perf_counter() - t
         new_truth = {lv: data.models[lv] for lv in last}
         for rep in range(3):

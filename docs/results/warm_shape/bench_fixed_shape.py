@@ -30,7 +30,7 @@ def main(repeats=3):
     stages, _, _, _ = run_pipeline_once(setup, truth, views, None, seed, DEFAULT_DETECTION_SD_MM)
     last = stages["final"]
     data = moved_variant_data(seed, 1, with_xray=False)
-    targets = registration_targets(setup, data.models, data.views, None, last)
+    targets, _ = registration_targets(setup, data.models, data.views, None, last)
     tasks = [(lv, targets[lv][0], targets[lv][1], last[lv].pose) for lv in last]
     baked = {lv: (setup.shape_models[lv].mesh(m.shape_coefficients), setup.shape_models[lv].landmarks(
         m.shape_coefficients), None) for lv, m in last.items()}
